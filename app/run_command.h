@@ -1,0 +1,20 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace hopperapp {
+
+struct RunOptions {
+    std::string scene;
+    std::vector<std::string> sets;
+    std::string out;
+    int threads = -1;                 ///< -1: the scene's
+    std::vector<unsigned> trace;      ///< particle ids
+    bool quiet = false;
+};
+
+/// `hopperdem run`: returns the process exit code.
+int run_scene(const RunOptions& opt);
+
+}  // namespace hopperapp

@@ -1,0 +1,78 @@
+// Neighbour search: a uniform cell grid with a Verlet skin. Each pair is found once, by the
+// larger particle (equal radii: the lower index), which searches only as far as
+// 2 r_i + skin; small particles therefore search few cells and size ratios of 10:1 and more
+// need no all-pairs fallback. Contact history lives beside the list, not in a hash map, and is
+// carried over on every rebuild.
+#pragma once
+
+#include "hopper/particles.h"
+#include "hopper/thread_pool.h"
+#include "hopper/walls.h"
+
+#include <array>
+#include <vector>
+
+namespace hopper {
+
+/// The simulation box. Non-periodic axes are unbounded for the grid (it follows the particles);
+/// periodic axes wrap positions into [lo, hi).
+struct Domain {
+    Vec3 lo = Vec3::Constant(-1);   ///< (unit: m)
+    Vec3 hi = Vec3::Constant(1);    ///< (unit: m)
+    std::array<bool, 3> periodic{false, false, false};
+    bool any_periodic() const { return periodic[0] || periodic[1] || periodic[2]; }
+    Vec3 length() const { return hi - lo; }
+};
+
+/// Half neighbour list in CSR form: row i (owner) holds partners j.
+struct PairList {
+    std::vector<Index> offset;       ///< size N+1
+    std::vector<Index> j;            ///< partner of each pair
+    std::vector<Vec3> hist;          ///< tangential spring of each pair (unit: m); empty without friction
+    std::vector<std::uint8_t> image; ///< periodic image code of j, (sx+1)+3(sy+1)+9(sz+1); empty if not periodic
+    std::size_t pairs() const { return j.size(); }
+};
+
+/// Particle-wall candidates in CSR form: row i holds (wall, element) entries.
+struct WallList {
+    std::vector<Index> offset;        ///< size N+1
+    std::vector<std::uint16_t> wall;  ///< wall index
+    std::vector<Index> elem;          ///< triangle index for meshes, 0 otherwise
+    std::vector<Vec3> hist;           ///< tangential spring (unit: m); empty without friction
+    std::size_t entries() const { return wall.size(); }
+};
+
+/// Image shift vector of an image code.
+inline Vec3 image_shift(std::uint8_t code, const Vec3& L) {
+    const int sx = code % 3 - 1, sy = (code / 3) % 3 - 1, sz = code / 9 - 1;
+    return Vec3(sx * L.x(), sy * L.y(), sz * L.z());
+}
+inline constexpr std::uint8_t kNoImage = 13;
+
+struct NeighborStats {
+    std::size_t cells = 0;
+    double cell_size = 0;   ///< (unit: m)
+};
+
+/// Builds the half pair list for the particles with the given skin (unit: m).
+/// Throws std::runtime_error if a periodic length is too short for the largest particle.
+NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin, ThreadPool& pool,
+                              PairList& out);
+
+/// Builds the particle-wall candidate list (walls within r + skin).
+void build_wall_list(const Particles& p, const std::vector<Wall>& walls, double skin,
+                     ThreadPool& pool, WallList& out);
+
+/// Carries contact history from `old` to `fresh`. new_to_old maps the current particle index to
+/// its index when `old` was built (empty: identity). Pairs are matched by particle, in either
+/// order (the sign of the spring flips with the order).
+void transfer_history(const PairList& old, const std::vector<std::int64_t>& new_to_old,
+                      const std::vector<std::int64_t>& old_to_new, PairList& fresh);
+void transfer_history(const WallList& old, const std::vector<std::int64_t>& new_to_old,
+                      WallList& fresh);
+
+/// Reference all-pairs search (for tests): every pair with distance < r_i + r_j + skin,
+/// as (min index, max index), sorted.
+std::vector<std::pair<Index, Index>> all_pairs(const Particles& p, const Domain& dom, double skin);
+
+}  // namespace hopper

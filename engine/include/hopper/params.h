@@ -1,0 +1,60 @@
+// Parameter records: one record (key, unit, range, meaning) behind each scene-file key, the
+// --set override and the GUI widgets. Keys may hold one wildcard segment: '*' for a named
+// table (materials.glass.density) and '#' for an array index (particles.3.diameter).
+#pragma once
+
+#include "hopper/types.h"
+
+#include <array>
+#include <functional>
+#include <optional>
+#include <string>
+#include <variant>
+#include <vector>
+
+namespace hopper {
+
+enum class ParamType { real, integer, boolean, string, vec3, bool3, choice };
+
+/// A parsed value of a parameter.
+using ParamValue = std::variant<double, long long, bool, std::string, Vec3, std::array<bool, 3>>;
+
+struct Scene;
+
+struct ParamSpec {
+    std::string key;            ///< dotted key, with '*' or '#' for a name or index segment
+    ParamType type = ParamType::real;
+    std::string unit;           ///< SI unit, "-" for none
+    double lo = -1e300, hi = 1e300;  ///< allowed range of reals and integers (inclusive unless open)
+    bool lo_open = false, hi_open = false;
+    std::string help;           ///< what it means
+    std::string default_text;   ///< the default, as written in a scene file
+    std::vector<std::string> choices;   ///< for choice, and string words allowed beside a real ("auto")
+    std::vector<std::string> wall_types;///< walls.* keys: the wall types that take this key
+    /// Applies a checked value to the scene. `slot` is the wildcard's name or index.
+    std::function<void(Scene&, const std::string& slot, const ParamValue&)> apply;
+    /// Reads the value back (GUI widgets, dumps); may be empty.
+    std::function<std::optional<ParamValue>(const Scene&, const std::string& slot)> read;
+
+    std::string range_text() const;
+};
+
+/// The registry of every scene key.
+const std::vector<ParamSpec>& param_specs();
+
+/// The record matching a concrete key (wildcards resolved); slot receives the wildcard part.
+const ParamSpec* find_param(const std::string& key, std::string* slot = nullptr);
+
+/// The known key closest to `key` (edit distance), for "did you mean" hints.
+std::string nearest_key(const std::string& key);
+
+/// Checks a value against a record: type and range. Returns an empty string if good, else the
+/// reason (naming the allowed range).
+std::string check_value(const ParamSpec& spec, const ParamValue& v);
+
+std::string format_value(const ParamValue& v);
+
+/// Markdown table of all keys (docs/scene-format.md is generated from this).
+std::string params_markdown();
+
+}  // namespace hopper

@@ -1,0 +1,79 @@
+// Scenes: a TOML file (SI units) read through the parameter records into a Scene, and the
+// Scene turned into a Model and Particles.
+#pragma once
+
+#include "hopper/params.h"
+#include "hopper/simulation.h"
+
+#include <map>
+#include <set>
+#include <variant>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace hopper {
+
+struct ParticleSpec {
+    Vec3 position = Vec3::Zero();          ///< (unit: m)
+    Vec3 velocity = Vec3::Zero();          ///< (unit: m/s)
+    Vec3 angular_velocity = Vec3::Zero();  ///< (unit: rad/s)
+    double diameter = 0.005;               ///< (unit: m)
+    std::string material;                  ///< material name; empty: the first material
+};
+
+struct WallSpec {
+    std::string name;
+    std::string type;                      ///< plane rect disc annulus cylinder cone gate mesh
+    Vec3 point = Vec3::Zero();             ///< plane: a point of it; others: centre or base centre
+    Vec3 normal = Vec3::UnitZ();           ///< plane and rect normal; axis of the others
+    Vec3 u = Vec3::UnitX();                ///< rect in-plane axis
+    double half_u = 0.5, half_v = 0.5;     ///< rect half sizes (unit: m)
+    double radius = 0;                     ///< disc, gate, cylinder radius; annulus outer (unit: m)
+    double inner_radius = 0;               ///< annulus hole radius (unit: m)
+    double r_bottom = 0, r_top = 0;        ///< cone radii (unit: m)
+    double height = 0;                     ///< cylinder and cone height (unit: m)
+    double open_time = -1;                 ///< gate opening time (unit: s); < 0: on command only
+    bool outlet = false;                   ///< annulus: particles leave through the hole
+    std::string file;                      ///< mesh: STL path (relative to the scene file)
+    double scale = 1.0;                    ///< mesh: factor to metres
+    Vec3 offset = Vec3::Zero();            ///< mesh: shift after scaling (unit: m)
+    std::set<std::string> given;           ///< keys set in the file (for per-type checks)
+};
+
+struct Scene {
+    std::string path;                 ///< the scene file
+    std::string name = "scene";
+    std::string description;
+    Model model;
+    std::string dt_text = "2e-05";    ///< as given ("auto" or a number)
+    double dt_safety = 0.3;           ///< largest allowed dt / critical dt
+    bool allow_large_dt = false;
+    double end_time = 0.1;            ///< (unit: s)
+    long long seed = 1;
+    double output_every = 1e-3;       ///< time-series interval (unit: s)
+    std::map<std::string, Material> materials;  ///< by name (sorted: material index order)
+    std::vector<std::string> material_order;
+    std::map<std::string, WallSpec> walls;
+    std::vector<ParticleSpec> particles;
+    std::map<std::string, std::string> extra;   ///< free keys of later modules (none yet)
+};
+
+/// A load error: one clear message (key, line, value, allowed range, fix).
+struct SceneError {
+    std::string message;
+};
+
+/// Reads a scene file; `sets` are "key=value" overrides checked like file keys.
+/// Returns the scene or the error; never exits and writes nothing.
+std::variant<Scene, SceneError> load_scene(const std::string& path,
+                                           const std::vector<std::string>& sets = {});
+/// Same from a string (tests).
+std::variant<Scene, SceneError> load_scene_text(const std::string& text, const std::string& name,
+                                                const std::vector<std::string>& sets = {});
+
+/// Builds the model and the explicit particles. Returns an error message for inconsistent
+/// scenes (unknown material name, bad STL file, ...).
+std::optional<SceneError> build_model(const Scene& scene, Model& model, Particles& particles);
+
+}  // namespace hopper

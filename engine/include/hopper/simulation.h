@@ -1,0 +1,134 @@
+// The simulation: a Model (what the scene describes, constant during a run except for live
+// parameters) and a State (particles, contact history, time) that step() advances.
+//
+// Step pipeline (velocity Verlet, see docs/architecture.md):
+//   1. half kick  v += dt/2 f/m, w += dt/2 t/I;  drift x += dt v   (tracks the largest drift)
+//   2. if some particle drifted more than skin/2 since the last build: rebuild the neighbour
+//      and wall lists (history carried over)
+//   3. force pass: gravity, particle-particle contacts (half list, per-thread accumulation,
+//      reduced in a fixed order), particle-wall contacts
+//   4. half kick with the new forces
+#pragma once
+
+#include "hopper/contact_law.h"
+#include "hopper/neighbor.h"
+#include "hopper/particles.h"
+#include "hopper/thread_pool.h"
+#include "hopper/walls.h"
+
+#include <memory>
+#include <vector>
+
+namespace hopper {
+
+/// Everything a scene describes about the physics.
+struct Model {
+    std::vector<Material> materials;  ///< particle materials (Particles::material indexes these)
+    Material wall_material;           ///< the material of every wall
+    Interaction particle_particle;    ///< Table 2: e, mu_s, mu_r between particles
+    Interaction particle_wall;        ///< Table 2: e, mu_s, mu_r between a particle and a wall
+    std::vector<Wall> walls;
+    Domain domain;
+    Vec3 gravity{0, 0, -9.81};        ///< (unit: m/s^2)
+    double dt = 2e-5;                 ///< time step (unit: s)
+    double skin = 0.0;                ///< Verlet skin (unit: m); 0: 0.1 of the mean diameter
+    bool clamp_normal_force = false;  ///< clamp the normal force at zero (see docs/contact-model.md)
+    bool record_forces = false;       ///< keep Particles::force_sum
+    int threads = 1;
+};
+
+/// Energies of the current state (unit: J).
+struct Energies {
+    double kinetic_translational = 0;
+    double kinetic_rotational = 0;
+    double elastic = 0;     ///< normal Hertz energy plus tangential spring energy
+    double potential = 0;   ///< -sum m g.x
+    double kinetic() const { return kinetic_translational + kinetic_rotational; }
+    double total() const { return kinetic() + elastic + potential; }
+};
+
+/// Counters the bench and the summary read.
+struct StepProfile {
+    double t_neighbor = 0, t_pairs = 0, t_walls = 0, t_integrate = 0;  ///< (unit: s)
+    std::size_t rebuilds = 0;
+};
+
+class Simulation {
+public:
+    Simulation(Model model, Particles particles);
+    ~Simulation();
+
+    /// Advances one step. Returns ok or what went wrong (the state is kept for inspection).
+    StepStatus step();
+
+    double time() const { return time_; }
+    std::uint64_t steps() const { return steps_; }
+    const Model& model() const { return model_; }
+    const Particles& particles() const { return p_; }
+    const PairList& pair_list() const { return pairs_; }
+    const WallList& wall_list() const { return wlist_; }
+    const StepProfile& profile() const { return prof_; }
+    double skin() const { return skin_; }
+    int threads() const { return pool_->size(); }
+    const LawParts& parts() const { return parts_; }
+
+    /// Largest overlap / smaller radius of the last force pass.
+    double max_overlap_ratio() const { return max_overlap_; }
+    /// Number of particle-particle and particle-wall contacts (overlap > 0) of the last pass.
+    std::size_t contacts() const { return n_contacts_; }
+
+    Energies energies() const;
+    /// FNV-1a hash of positions, velocities and angular velocities (bitwise).
+    std::uint64_t state_hash() const;
+
+    /// Opens (disables) every gate now, or the gate of that name.
+    void open_gate(const std::string& name = "");
+    /// Removes the particles with keep[i] == 0 (history of the others is kept).
+    void remove_particles(const std::vector<char>& keep);
+    /// Live parameter changes (between steps): recomputes the pair constants.
+    void set_interactions(const Interaction& pp, const Interaction& pw);
+    void set_gravity(const Vec3& g) { model_.gravity = g; }
+    void set_force_recording(bool on);
+    /// Forces a neighbour rebuild before the next force pass.
+    void invalidate_lists() { need_rebuild_ = true; }
+    /// Recomputes forces at the current positions (after external edits of the state).
+    void refresh_forces();
+
+    /// Direct access for scene set-up and tests; call refresh_forces() after editing.
+    Particles& mutable_particles() { return p_; }
+
+private:
+    void setup_constants();
+    void rebuild(const std::vector<std::int64_t>& new_to_old = {},
+                 const std::vector<std::int64_t>& old_to_new = {});
+    void compute_forces();
+    template <bool Tang, bool Roll, bool Rec, bool Per, bool Clamp>
+    void force_pass();
+    void open_due_gates();
+
+    Model model_;
+    Particles p_;
+    std::unique_ptr<ThreadPool> pool_;
+    PairList pairs_;
+    WallList wlist_;
+    std::vector<Vec3> x_at_build_;
+    double skin_ = 0;
+    double time_ = 0;
+    std::uint64_t steps_ = 0;
+    bool need_rebuild_ = true;
+    LawParts parts_;
+    std::vector<PairConstants> pp_;   ///< per (material_i, material_j)
+    std::vector<PairConstants> pw_;   ///< per material
+    // Per-thread accumulation buffers (thread 0 writes straight into p_.f / p_.t).
+    std::vector<std::vector<Vec3>> buf_f_, buf_t_;
+    std::vector<std::vector<double>> buf_fs_;
+    std::vector<double> thread_max_overlap_;
+    std::vector<std::size_t> thread_contacts_;
+    double max_overlap_ = 0;
+    std::size_t n_contacts_ = 0;
+    StepProfile prof_;
+    using PassFn = void (Simulation::*)();
+    PassFn pass_ = nullptr;
+};
+
+}  // namespace hopper

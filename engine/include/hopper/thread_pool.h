@@ -1,0 +1,59 @@
+// A fixed pool of worker threads for the engine's parallel loops. Static partitioning:
+// thread k always gets the same index range for the same size, so results are deterministic
+// for a given thread count. Nothing caps the count at the core count of this machine.
+#pragma once
+
+#include <condition_variable>
+#include <cstddef>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace hopper {
+
+class ThreadPool {
+public:
+    explicit ThreadPool(int threads);
+    ~ThreadPool();
+    ThreadPool(const ThreadPool&) = delete;
+    ThreadPool& operator=(const ThreadPool&) = delete;
+
+    int size() const { return n_; }
+
+    /// Runs fn(tid) for tid in [0, size()) in parallel and returns when all are done.
+    void run(const std::function<void(int)>& fn);
+
+    /// Splits [0, n) into size() contiguous blocks; fn(begin, end, tid).
+    template <class F>
+    void parallel_for(std::size_t n, F&& fn) {
+        if (serial(n)) { fn(std::size_t(0), n, 0); return; }
+        run([&](int tid) {
+            const auto [b, e] = block(n, tid);
+            fn(b, e, tid);
+        });
+    }
+
+    /// True where parallel_for(n) runs in one block on the calling thread.
+    bool serial(std::size_t n) const { return n_ == 1 || n < 64; }
+
+    std::pair<std::size_t, std::size_t> block(std::size_t n, int tid) const {
+        const std::size_t chunk = (n + n_ - 1) / n_;
+        const std::size_t b = std::min(n, chunk * std::size_t(tid));
+        const std::size_t e = std::min(n, b + chunk);
+        return {b, e};
+    }
+
+private:
+    void worker(int tid);
+    int n_;
+    std::vector<std::thread> threads_;
+    std::mutex m_;
+    std::condition_variable start_cv_, done_cv_;
+    const std::function<void(int)>* job_ = nullptr;
+    std::size_t generation_ = 0;
+    int pending_ = 0;
+    bool stop_ = false;
+};
+
+}  // namespace hopper

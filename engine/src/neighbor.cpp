@@ -1,0 +1,274 @@
+#include "hopper/neighbor.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+#include <string>
+
+namespace hopper {
+
+namespace {
+
+struct Grid {
+    Vec3 lo;
+    Vec3 cell;                 // per-axis cell size
+    std::array<int, 3> n{1, 1, 1};
+    std::vector<Index> start;  // size ncell+1
+    std::vector<Index> items;  // particle indices sorted by cell, then by index
+
+    int coord(double x, int a) const {
+        int c = int(std::floor((x - lo[a]) / cell[a]));
+        return std::clamp(c, 0, n[a] - 1);
+    }
+    std::size_t index(int x, int y, int z) const {
+        return (std::size_t(z) * n[1] + y) * n[0] + x;
+    }
+};
+
+double median_radius(const Particles& p) {
+    std::vector<double> r = p.radius;
+    auto mid = r.begin() + r.size() / 2;
+    std::nth_element(r.begin(), mid, r.end());
+    return *mid;
+}
+
+}  // namespace
+
+NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin, ThreadPool& pool,
+                              PairList& out) {
+    const std::size_t N = p.size();
+    out.offset.assign(N + 1, 0);
+    out.j.clear();
+    out.image.clear();
+    out.hist.clear();
+    NeighborStats stats;
+    if (N == 0) return stats;
+
+    const bool periodic = dom.any_periodic();
+    const Vec3 L = dom.length();
+    double rmax = 0;
+    Vec3 lo = p.x[0], hi = p.x[0];
+    for (std::size_t i = 0; i < N; ++i) {
+        rmax = std::max(rmax, p.radius[i]);
+        lo = lo.cwiseMin(p.x[i]);
+        hi = hi.cwiseMax(p.x[i]);
+    }
+    Grid g;
+    double c = 2.0 * median_radius(p) + skin;
+    for (int a = 0; a < 3; ++a)
+        if (dom.periodic[a]) { lo[a] = dom.lo[a]; hi[a] = dom.hi[a]; }
+    const Vec3 ext = (hi - lo).cwiseMax(c);
+    // Keep the grid to a few cells per particle: a handful of particles in a big box gets
+    // big cells.
+    const double max_cells = std::max(8.0 * double(N), 4096.0);
+    while ((ext / c).array().floor().prod() > max_cells) c *= 1.25;
+    g.lo = lo;
+    for (int a = 0; a < 3; ++a) {
+        if (dom.periodic[a]) {
+            g.n[a] = std::max(1, int(std::floor(L[a] / c)));
+            g.cell[a] = L[a] / g.n[a];
+            const int kmax = int(std::ceil((2 * rmax + skin) / g.cell[a]));
+            if (g.n[a] < 2 * kmax + 1)
+                throw std::runtime_error(
+                    "periodic length along axis " + std::string(1, "xyz"[a]) + " (" +
+                    std::to_string(L[a]) + " m) is too short for the largest particle: it must exceed " +
+                    std::to_string((2 * kmax + 1) * g.cell[a]) +
+                    " m (two particle diameters plus the skin, on each side); enlarge domain.lo/domain.hi");
+        } else {
+            g.cell[a] = c;
+            g.n[a] = int(std::floor(ext[a] / c)) + 1;
+        }
+    }
+    const std::size_t ncell = std::size_t(g.n[0]) * g.n[1] * g.n[2];
+    stats.cells = ncell;
+    stats.cell_size = c;
+
+    // Counting sort into cells (stable: ascending particle index inside each cell).
+    std::vector<Index> cell_of(N);
+    g.start.assign(ncell + 1, 0);
+    for (std::size_t i = 0; i < N; ++i) {
+        const auto& x = p.x[i];
+        const std::size_t ci = g.index(g.coord(x[0], 0), g.coord(x[1], 1), g.coord(x[2], 2));
+        cell_of[i] = Index(ci);
+        ++g.start[ci + 1];
+    }
+    for (std::size_t k = 0; k < ncell; ++k) g.start[k + 1] += g.start[k];
+    g.items.resize(N);
+    {
+        std::vector<Index> fill(g.start.begin(), g.start.end() - 1);
+        for (std::size_t i = 0; i < N; ++i) g.items[fill[cell_of[i]]++] = Index(i);
+    }
+
+    // Rows, built per thread block, then joined in block order (deterministic).
+    const int T = pool.size();
+    std::vector<std::vector<Index>> tj(T);
+    std::vector<std::vector<std::uint8_t>> timg(T);
+    pool.parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
+        auto& J = tj[tid];
+        auto& IMG = timg[tid];
+        J.clear();
+        IMG.clear();
+        std::vector<std::pair<Index, std::uint8_t>> row;
+        for (std::size_t i = b; i < e; ++i) {
+            const Vec3 xi = p.x[i];
+            const double ri = p.radius[i];
+            const double reach = 2 * ri + skin;
+            int cc[3], k[3];
+            for (int a = 0; a < 3; ++a) {
+                cc[a] = g.coord(xi[a], a);
+                k[a] = int(std::ceil(reach / g.cell[a]));
+            }
+            row.clear();
+            for (int dz = -k[2]; dz <= k[2]; ++dz) {
+                int z = cc[2] + dz, sz = 0;
+                if (dom.periodic[2]) { if (z < 0) { z += g.n[2]; sz = -1; } else if (z >= g.n[2]) { z -= g.n[2]; sz = 1; } }
+                else if (z < 0 || z >= g.n[2]) continue;
+                for (int dy = -k[1]; dy <= k[1]; ++dy) {
+                    int y = cc[1] + dy, sy = 0;
+                    if (dom.periodic[1]) { if (y < 0) { y += g.n[1]; sy = -1; } else if (y >= g.n[1]) { y -= g.n[1]; sy = 1; } }
+                    else if (y < 0 || y >= g.n[1]) continue;
+                    for (int dx = -k[0]; dx <= k[0]; ++dx) {
+                        int x = cc[0] + dx, sx = 0;
+                        if (dom.periodic[0]) { if (x < 0) { x += g.n[0]; sx = -1; } else if (x >= g.n[0]) { x -= g.n[0]; sx = 1; } }
+                        else if (x < 0 || x >= g.n[0]) continue;
+                        const std::size_t cell = g.index(x, y, z);
+                        const std::uint8_t code = std::uint8_t((sx + 1) + 3 * (sy + 1) + 9 * (sz + 1));
+                        const Vec3 shift = periodic ? image_shift(code, L) : Vec3::Zero();
+                        for (Index q = g.start[cell]; q < g.start[cell + 1]; ++q) {
+                            const Index j = g.items[q];
+                            const double rj = p.radius[j];
+                            if (rj > ri || (rj == ri && j <= i)) continue;
+                            const double cut = ri + rj + skin;
+                            if ((p.x[j] + shift - xi).squaredNorm() < cut * cut) row.emplace_back(j, code);
+                        }
+                    }
+                }
+            }
+            std::sort(row.begin(), row.end());
+            out.offset[i + 1] = Index(row.size());
+            for (auto& [j, code] : row) {
+                J.push_back(j);
+                if (periodic) IMG.push_back(code);
+            }
+        }
+    });
+    for (std::size_t i = 0; i < N; ++i) out.offset[i + 1] += out.offset[i];
+    out.j.resize(out.offset[N]);
+    if (periodic) out.image.resize(out.offset[N]);
+    for (int t = 0; t < T; ++t) {
+        const std::size_t first = pool.serial(N) ? 0 : pool.block(N, t).first;
+        std::copy(tj[t].begin(), tj[t].end(), out.j.begin() + out.offset[first]);
+        if (periodic) std::copy(timg[t].begin(), timg[t].end(), out.image.begin() + out.offset[first]);
+    }
+    return stats;
+}
+
+void build_wall_list(const Particles& p, const std::vector<Wall>& walls, double skin,
+                     ThreadPool& pool, WallList& out) {
+    const std::size_t N = p.size();
+    out.offset.assign(N + 1, 0);
+    out.wall.clear();
+    out.elem.clear();
+    out.hist.clear();
+    const int T = pool.size();
+    std::vector<std::vector<std::uint16_t>> tw(T);
+    std::vector<std::vector<Index>> te(T);
+    pool.parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
+        auto& W = tw[tid];
+        auto& E = te[tid];
+        W.clear();
+        E.clear();
+        std::vector<Index> tris;
+        for (std::size_t i = b; i < e; ++i) {
+            const double reach = p.radius[i] + skin;
+            const double reach2 = reach * reach;
+            Index count = 0;
+            for (std::size_t w = 0; w < walls.size(); ++w) {
+                const Wall& wall = walls[w];
+                if (wall.kind == Wall::Kind::mesh) {
+                    wall.mesh->query(p.x[i], reach, tris);
+                    for (Index tri : tris)
+                        if (wall.closest(p.x[i], tri).dist2 < reach2) {
+                            W.push_back(std::uint16_t(w));
+                            E.push_back(tri);
+                            ++count;
+                        }
+                } else if (wall.closest(p.x[i]).dist2 < reach2) {
+                    W.push_back(std::uint16_t(w));
+                    E.push_back(0);
+                    ++count;
+                }
+            }
+            out.offset[i + 1] = count;
+        }
+    });
+    for (std::size_t i = 0; i < N; ++i) out.offset[i + 1] += out.offset[i];
+    out.wall.resize(out.offset[N]);
+    out.elem.resize(out.offset[N]);
+    for (int t = 0; t < T; ++t) {
+        const std::size_t first = pool.serial(N) ? 0 : pool.block(N, t).first;
+        std::copy(tw[t].begin(), tw[t].end(), out.wall.begin() + out.offset[first]);
+        std::copy(te[t].begin(), te[t].end(), out.elem.begin() + out.offset[first]);
+    }
+}
+
+void transfer_history(const PairList& old, const std::vector<std::int64_t>& new_to_old,
+                      const std::vector<std::int64_t>& old_to_new, PairList& fresh) {
+    const std::size_t N = fresh.offset.size() - 1;
+    fresh.hist.assign(fresh.j.size(), Vec3::Zero());
+    if (old.hist.empty()) return;
+    const bool identity = new_to_old.empty();
+    auto to_old = [&](Index i) -> std::int64_t { return identity ? std::int64_t(i) : new_to_old[i]; };
+    const std::size_t Nold = old.offset.empty() ? 0 : old.offset.size() - 1;
+    auto find = [&](std::int64_t oi, std::int64_t oj, Vec3& h) {
+        if (oi < 0 || oj < 0 || std::size_t(oi) >= Nold) return false;
+        for (Index k = old.offset[oi]; k < old.offset[oi + 1]; ++k)
+            if (old.j[k] == Index(oj)) { h = old.hist[k]; return true; }
+        return false;
+    };
+    (void)old_to_new;
+    for (std::size_t i = 0; i < N; ++i) {
+        const std::int64_t oi = to_old(Index(i));
+        for (Index k = fresh.offset[i]; k < fresh.offset[i + 1]; ++k) {
+            const std::int64_t oj = to_old(fresh.j[k]);
+            Vec3 h;
+            if (find(oi, oj, h)) fresh.hist[k] = h;
+            else if (find(oj, oi, h)) fresh.hist[k] = -h;
+        }
+    }
+}
+
+void transfer_history(const WallList& old, const std::vector<std::int64_t>& new_to_old,
+                      WallList& fresh) {
+    const std::size_t N = fresh.offset.size() - 1;
+    fresh.hist.assign(fresh.wall.size(), Vec3::Zero());
+    if (old.hist.empty()) return;
+    const std::size_t Nold = old.offset.empty() ? 0 : old.offset.size() - 1;
+    for (std::size_t i = 0; i < N; ++i) {
+        const std::int64_t oi = new_to_old.empty() ? std::int64_t(i) : new_to_old[i];
+        if (oi < 0 || std::size_t(oi) >= Nold) continue;
+        for (Index k = fresh.offset[i]; k < fresh.offset[i + 1]; ++k)
+            for (Index q = old.offset[oi]; q < old.offset[oi + 1]; ++q)
+                if (old.wall[q] == fresh.wall[k] && old.elem[q] == fresh.elem[k]) {
+                    fresh.hist[k] = old.hist[q];
+                    break;
+                }
+    }
+}
+
+std::vector<std::pair<Index, Index>> all_pairs(const Particles& p, const Domain& dom, double skin) {
+    std::vector<std::pair<Index, Index>> out;
+    const Vec3 L = dom.length();
+    for (Index i = 0; i < p.size(); ++i)
+        for (Index j = i + 1; j < p.size(); ++j) {
+            Vec3 d = p.x[j] - p.x[i];
+            for (int a = 0; a < 3; ++a)
+                if (dom.periodic[a]) d[a] -= L[a] * std::round(d[a] / L[a]);
+            const double cut = p.radius[i] + p.radius[j] + skin;
+            if (d.squaredNorm() < cut * cut) out.emplace_back(i, j);
+        }
+    return out;
+}
+
+}  // namespace hopper

@@ -1,0 +1,316 @@
+#include "hopper/scene.h"
+
+#include <Eigen/Geometry>
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <sstream>
+
+namespace hopper {
+
+namespace {
+
+struct Loader {
+    std::string file;
+    std::map<std::string, std::string> where;  // key -> "file:line" or "--set"
+    std::set<std::string> from_set;
+
+    std::string at(const std::string& key, const toml::node& n) const {
+        if (from_set.count(key)) return "--set " + key;
+        const auto& src = n.source();
+        return file + ":" + std::to_string(src.begin.line);
+    }
+
+    std::optional<ParamValue> to_value(const toml::node& n) {
+        if (auto v = n.as_integer()) return ParamValue((long long)v->get());
+        if (auto v = n.as_floating_point()) return ParamValue(v->get());
+        if (auto v = n.as_boolean()) return ParamValue(v->get());
+        if (auto v = n.as_string()) return ParamValue(v->get());
+        if (auto a = n.as_array()) {
+            if (a->size() == 3 && a->is_homogeneous(toml::node_type::boolean)) {
+                std::array<bool, 3> b{};
+                for (int k = 0; k < 3; ++k) b[k] = a->get(k)->as_boolean()->get();
+                return ParamValue(b);
+            }
+            if (a->size() == 3) {
+                Vec3 v;
+                for (int k = 0; k < 3; ++k) {
+                    const auto* e = a->get(k);
+                    if (auto i = e->as_integer()) v[k] = double(i->get());
+                    else if (auto f = e->as_floating_point()) v[k] = f->get();
+                    else return std::nullopt;
+                }
+                return ParamValue(v);
+            }
+        }
+        return std::nullopt;
+    }
+
+    std::optional<SceneError> walk(const toml::table& t, const std::string& prefix, Scene& scene) {
+        for (const auto& [k, node] : t) {
+            const std::string key = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+            if (auto sub = node.as_table()) {
+                if (auto e = walk(*sub, key, scene)) return e;
+                continue;
+            }
+            if (auto arr = node.as_array(); arr && arr->is_array_of_tables() && !arr->empty()) {
+                for (std::size_t i = 0; i < arr->size(); ++i)
+                    if (auto e = walk(*arr->get(i)->as_table(), key + "." + std::to_string(i), scene)) return e;
+                continue;
+            }
+            std::string slot;
+            const ParamSpec* spec = find_param(key, &slot);
+            if (!spec) {
+                return SceneError{at(key, node) + ": unknown key '" + key + "'. Did you mean '" + nearest_key(key) +
+                                  "'? (every key is listed in docs/scene-format.md, or run 'hopperdem keys')"};
+            }
+            auto v = to_value(node);
+            std::string why;
+            if (!v) why = "must be " + spec->range_text();
+            else {
+                if (spec->type == ParamType::real && std::holds_alternative<long long>(*v)) v = double(std::get<long long>(*v));
+                why = check_value(*spec, *v);
+            }
+            if (!why.empty()) {
+                std::ostringstream val;
+                if (v) val << format_value(*v);
+                else val << "(a value of type " << node.type() << ")";
+                return SceneError{at(key, node) + ": key '" + key + "' = " + val.str() + " " + why +
+                                  (spec->unit != "-" && !spec->unit.empty() ? " (unit: " + spec->unit + ")" : "") +
+                                  ". Meaning: " + spec->help};
+            }
+            where[key] = at(key, node);
+            spec->apply(scene, slot, *v);
+        }
+        return std::nullopt;
+    }
+};
+
+std::optional<SceneError> apply_set(toml::table& root, const std::string& assignment, Loader& L) {
+    const auto eq = assignment.find('=');
+    if (eq == std::string::npos || eq == 0)
+        return SceneError{"--set '" + assignment + "': expected key=value, for example --set simulation.dt=1e-5"};
+    std::string key = assignment.substr(0, eq);
+    std::string value = assignment.substr(eq + 1);
+    key.erase(0, key.find_first_not_of(' '));
+    key.erase(key.find_last_not_of(' ') + 1);
+    std::string slot;
+    if (!find_param(key, &slot))
+        return SceneError{"--set " + key + ": unknown key '" + key + "'. Did you mean '" + nearest_key(key) + "'?"};
+    toml::table parsed;
+    try {
+        parsed = toml::parse("v = " + value);
+    } catch (const toml::parse_error&) {
+        parsed = toml::table{};
+        parsed.insert("v", value);  // a bare word: a string
+    }
+    // Walk/create the tables down to the leaf.
+    toml::table* t = &root;
+    std::size_t pos = 0;
+    for (;;) {
+        const auto dot = key.find('.', pos);
+        const std::string seg = key.substr(pos, dot == std::string::npos ? std::string::npos : dot - pos);
+        if (dot == std::string::npos) {
+            t->insert_or_assign(seg, *parsed.get("v"));
+            break;
+        }
+        toml::node* next = t->get(seg);
+        if (next && next->is_array()) {
+            // array of tables: the next segment is the index
+            const auto dot2 = key.find('.', dot + 1);
+            const std::string idx = key.substr(dot + 1, dot2 - dot - 1);
+            auto* arr = next->as_array();
+            const std::size_t i = std::stoul(idx);
+            if (i >= arr->size())
+                return SceneError{"--set " + key + ": the scene has " + std::to_string(arr->size()) + " entries in '" + seg +
+                                  "', so index " + idx + " does not exist (indices start at 0)"};
+            t = arr->get(i)->as_table();
+            pos = dot2 + 1;
+            if (dot2 == std::string::npos) return SceneError{"--set " + key + ": a whole table cannot be set"};
+            continue;
+        }
+        if (!next) {
+            t->insert_or_assign(seg, toml::table{});
+            next = t->get(seg);
+        }
+        if (!next->is_table()) return SceneError{"--set " + key + ": '" + seg + "' is not a table"};
+        t = next->as_table();
+        pos = dot + 1;
+    }
+    L.from_set.insert(key);
+    return std::nullopt;
+}
+
+std::optional<SceneError> validate_walls(const Scene& s, const Loader& L) {
+    static const std::map<std::string, std::vector<std::string>> required = {
+        {"plane", {}}, {"rect", {"half_u", "half_v"}}, {"disc", {"radius"}}, {"gate", {"radius"}},
+        {"annulus", {"inner_radius", "radius"}}, {"cylinder", {"radius", "height"}},
+        {"cone", {"r_bottom", "r_top", "height"}}, {"mesh", {"file"}}};
+    for (const auto& [name, w] : s.walls) {
+        const std::string base = "walls." + name + ".";
+        if (w.type.empty())
+            return SceneError{"wall '" + name + "' has no type: add walls." + name + ".type, one of " +
+                              find_param("walls.x.type")->range_text()};
+        for (const auto& k : w.given) {
+            const ParamSpec* spec = find_param(base + k);
+            if (spec && !spec->wall_types.empty() &&
+                std::find(spec->wall_types.begin(), spec->wall_types.end(), w.type) == spec->wall_types.end()) {
+                auto it = L.where.find(base + k);
+                std::string types;
+                for (auto& t : spec->wall_types) types += (types.empty() ? "" : ", ") + t;
+                return SceneError{(it != L.where.end() ? it->second + ": " : "") + "key '" + base + k +
+                                  "' does not apply to a wall of type '" + w.type + "' (it applies to: " + types + "); remove it or change the type"};
+            }
+        }
+        for (const auto& k : required.at(w.type))
+            if (!w.given.count(k))
+                return SceneError{"wall '" + name + "' of type '" + w.type + "' needs key '" + base + k + "' (" +
+                                  find_param(base + k)->help + ")"};
+        if (w.type == "annulus" && w.inner_radius >= w.radius)
+            return SceneError{"wall '" + name + "': inner_radius (" + std::to_string(w.inner_radius) +
+                              " m) must be smaller than radius (" + std::to_string(w.radius) + " m)"};
+        if (w.normal.norm() == 0) return SceneError{"wall '" + name + "': normal must not be zero"};
+    }
+    return std::nullopt;
+}
+
+std::variant<Scene, SceneError> load_impl(const std::string& text, const std::string& name,
+                                          const std::vector<std::string>& sets) {
+    Loader L;
+    L.file = name;
+    toml::table root;
+    try {
+        root = toml::parse(text, name);
+    } catch (const toml::parse_error& e) {
+        std::ostringstream o;
+        o << name << ":" << e.source().begin.line << ": TOML syntax error: " << e.description();
+        return SceneError{o.str()};
+    }
+    for (const auto& s : sets)
+        if (auto e = apply_set(root, s, L)) return *e;
+    Scene scene;
+    scene.path = name;
+    scene.model.threads = 0;
+    if (auto e = L.walk(root, "", scene)) return *e;
+    if (auto e = validate_walls(scene, L)) return *e;
+    if (scene.materials.empty()) {
+        scene.materials["default"].name = "default";
+        scene.material_order.push_back("default");
+    }
+    for (const auto& p : scene.particles)
+        if (!p.material.empty() && !scene.materials.count(p.material))
+            return SceneError{"a particle names material '" + p.material + "', which the scene does not define (add [materials." + p.material + "])"};
+    if (scene.materials.size() > 1)
+        for (std::size_t i = 0; i < scene.particles.size(); ++i)
+            if (scene.particles[i].material.empty())
+                return SceneError{"particles." + std::to_string(i) + " names no material, and the scene has several: add material = \"...\""};
+    for (int a = 0; a < 3; ++a)
+        if (scene.model.domain.periodic[a] && !(scene.model.domain.hi[a] > scene.model.domain.lo[a]))
+            return SceneError{"domain.hi must exceed domain.lo along every periodic axis"};
+    return scene;
+}
+
+}  // namespace
+
+std::variant<Scene, SceneError> load_scene(const std::string& path, const std::vector<std::string>& sets) {
+    std::ifstream in(path);
+    if (!in) return SceneError{"cannot open scene file '" + path + "': check the path (scenes ship in assets/scenes/)"};
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return load_impl(ss.str(), path, sets);
+}
+
+std::variant<Scene, SceneError> load_scene_text(const std::string& text, const std::string& name,
+                                                const std::vector<std::string>& sets) {
+    return load_impl(text, name, sets);
+}
+
+std::optional<SceneError> build_model(const Scene& scene, Model& model, Particles& particles) {
+    model = scene.model;
+    model.materials.clear();
+    std::map<std::string, std::uint16_t> mat_index;
+    for (const auto& [name, m] : scene.materials) {
+        mat_index[name] = std::uint16_t(model.materials.size());
+        model.materials.push_back(m);
+    }
+    model.walls.clear();
+    for (const auto& [name, w] : scene.walls) {
+        Wall wall;
+        wall.name = name;
+        wall.type = w.type;
+        const Vec3 n = w.normal.normalized();
+        if (w.type == "plane") {
+            wall.kind = Wall::Kind::plane;
+            wall.plane.point = w.point;
+            wall.plane.normal = n;
+        } else if (w.type == "rect") {
+            wall.kind = Wall::Kind::rect;
+            Vec3 u = w.u - w.u.dot(n) * n;
+            if (u.norm() < 1e-12) return SceneError{"wall '" + name + "': u must not be parallel to the normal"};
+            u.normalize();
+            wall.rect.centre = w.point;
+            wall.rect.u = u;
+            wall.rect.v = n.cross(u);
+            wall.rect.half_u = w.half_u;
+            wall.rect.half_v = w.half_v;
+        } else if (w.type == "mesh") {
+            wall.kind = Wall::Kind::mesh;
+            namespace fs = std::filesystem;
+            fs::path file = w.file;
+            if (file.is_relative()) file = fs::path(scene.path).parent_path() / file;
+            auto mesh = std::make_shared<TriMesh>();
+            std::string err;
+            if (!read_stl(file.string(), w.scale, w.offset, *mesh, err))
+                return SceneError{"wall '" + name + "': " + err};
+            wall.mesh = mesh;
+        } else {
+            wall.kind = Wall::Kind::axi;
+            auto& a = wall.axi;
+            a.origin = w.point;
+            a.axis = n;
+            if (w.type == "disc" || w.type == "gate") { a.rho0 = 0; a.rho1 = w.radius; }
+            else if (w.type == "annulus") { a.rho0 = w.inner_radius; a.rho1 = w.radius; }
+            else if (w.type == "cylinder") { a.rho0 = a.rho1 = w.radius; a.h0 = 0; a.h1 = w.height; }
+            else if (w.type == "cone") { a.rho0 = w.r_bottom; a.rho1 = w.r_top; a.h0 = 0; a.h1 = w.height; }
+            wall.is_gate = w.type == "gate";
+            if (wall.is_gate && w.open_time >= 0) wall.open_time = w.open_time;
+            wall.is_outlet = w.outlet;
+        }
+        model.walls.push_back(std::move(wall));
+    }
+    particles = Particles{};
+    particles.reserve(scene.particles.size());
+    std::uint32_t id = 0;
+    for (const auto& ps : scene.particles) {
+        const std::uint16_t m = ps.material.empty() ? 0 : mat_index.at(ps.material);
+        particles.add(ps.position, ps.velocity, ps.angular_velocity, ps.diameter,
+                      model.materials[m].density, m, id++);
+    }
+    // Time step: "auto" picks dt_safety times the Rayleigh time of the smallest particle.
+    if (!particles.radius.empty()) {
+        double rmin = *std::min_element(particles.radius.begin(), particles.radius.end());
+        double tr = 1e300;
+        for (const auto& m : model.materials)
+            tr = std::min(tr, rayleigh_time(rmin, m.density, m.youngs_modulus, m.poisson_ratio));
+        const double safe = scene.dt_safety * tr;
+        if (scene.dt_text == "auto") model.dt = safe;
+        else if (model.dt > safe && !scene.allow_large_dt) {
+            std::ostringstream o;
+            o << "simulation.dt = " << model.dt << " s is too large for the particles present: the smallest (diameter "
+              << 2 * rmin << " m) has a Rayleigh time of " << tr << " s, and dt may be at most simulation.dt_safety ("
+              << scene.dt_safety << ") times that, " << safe << " s. Fix: set simulation.dt = " << safe
+              << " (or \"auto\"), or simulation.allow_large_dt = true to run anyway.";
+            return SceneError{o.str()};
+        }
+    } else if (scene.dt_text == "auto") {
+        model.dt = 2e-5;
+    }
+    return std::nullopt;
+}
+
+}  // namespace hopper

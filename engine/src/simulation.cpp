@@ -1,0 +1,437 @@
+#include "hopper/simulation.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+
+namespace hopper {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) {
+    return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+}  // namespace
+
+std::vector<std::int64_t> Particles::compact(const std::vector<char>& keep) {
+    const std::size_t N = size();
+    std::vector<std::int64_t> map(N, -1);
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < N; ++i) {
+        if (!keep[i]) continue;
+        map[i] = std::int64_t(k);
+        if (k != i) {
+            x[k] = x[i]; v[k] = v[i]; w[k] = w[i]; f[k] = f[i]; t[k] = t[i];
+            radius[k] = radius[i]; mass[k] = mass[i]; inertia[k] = inertia[i];
+            inv_mass[k] = inv_mass[i]; inv_inertia[k] = inv_inertia[i];
+            material[k] = material[i]; id[k] = id[i];
+            if (!force_sum.empty()) force_sum[k] = force_sum[i];
+        }
+        ++k;
+    }
+    x.resize(k); v.resize(k); w.resize(k); f.resize(k); t.resize(k);
+    radius.resize(k); mass.resize(k); inertia.resize(k); inv_mass.resize(k);
+    inv_inertia.resize(k); material.resize(k); id.resize(k);
+    if (!force_sum.empty()) force_sum.resize(k);
+    return map;
+}
+
+void Particles::permute(const std::vector<Index>& perm) {
+    auto apply = [&](auto& vec) {
+        auto copy = vec;
+        for (std::size_t k = 0; k < perm.size(); ++k) vec[k] = copy[perm[k]];
+    };
+    apply(x); apply(v); apply(w); apply(f); apply(t); apply(radius); apply(mass);
+    apply(inertia); apply(inv_mass); apply(inv_inertia); apply(material); apply(id);
+    if (!force_sum.empty()) apply(force_sum);
+}
+
+Simulation::Simulation(Model model, Particles particles)
+    : model_(std::move(model)), p_(std::move(particles)) {
+    if (model_.materials.empty()) model_.materials.push_back(Material{});
+    pool_ = std::make_unique<ThreadPool>(model_.threads);
+    if (model_.skin <= 0) {
+        double mean = 0;
+        for (double r : p_.radius) mean += 2 * r;
+        mean = p_.size() ? mean / double(p_.size()) : 0.005;
+        skin_ = 0.1 * mean;
+    } else {
+        skin_ = model_.skin;
+    }
+    p_.set_force_recording(model_.record_forces);
+    setup_constants();
+    refresh_forces();
+}
+
+Simulation::~Simulation() = default;
+
+void Simulation::setup_constants() {
+    const std::size_t nm = model_.materials.size();
+    pp_.resize(nm * nm);
+    pw_.resize(nm);
+    for (std::size_t a = 0; a < nm; ++a) {
+        for (std::size_t b = 0; b < nm; ++b)
+            pp_[a * nm + b] = make_pair_constants(model_.materials[a], model_.materials[b],
+                                                  model_.particle_particle);
+        pw_[a] = make_pair_constants(model_.materials[a], model_.wall_material, model_.particle_wall);
+    }
+    const bool had_tangential = parts_.tangential;
+    parts_.tangential = model_.particle_particle.friction > 0 || model_.particle_wall.friction > 0;
+    parts_.rolling = model_.particle_particle.rolling_friction > 0 ||
+                     model_.particle_wall.rolling_friction > 0;
+    parts_.record_force = model_.record_forces;
+    parts_.clamp_normal = model_.clamp_normal_force;
+    if (parts_.tangential && !had_tangential) {
+        pairs_.hist.assign(pairs_.j.size(), Vec3::Zero());
+        wlist_.hist.assign(wlist_.wall.size(), Vec3::Zero());
+    } else if (!parts_.tangential) {
+        pairs_.hist.clear(); pairs_.hist.shrink_to_fit();
+        wlist_.hist.clear(); wlist_.hist.shrink_to_fit();
+    }
+    // Pick the kernel compiled for exactly the parts this scene uses.
+    const bool per = model_.domain.any_periodic();
+    using S = Simulation;
+    static constexpr PassFn table[32] = {
+#define HOP_P(t, r, f, p, c) &S::force_pass<t, r, f, p, c>
+        HOP_P(0,0,0,0,0), HOP_P(0,0,0,0,1), HOP_P(0,0,0,1,0), HOP_P(0,0,0,1,1),
+        HOP_P(0,0,1,0,0), HOP_P(0,0,1,0,1), HOP_P(0,0,1,1,0), HOP_P(0,0,1,1,1),
+        HOP_P(0,1,0,0,0), HOP_P(0,1,0,0,1), HOP_P(0,1,0,1,0), HOP_P(0,1,0,1,1),
+        HOP_P(0,1,1,0,0), HOP_P(0,1,1,0,1), HOP_P(0,1,1,1,0), HOP_P(0,1,1,1,1),
+        HOP_P(1,0,0,0,0), HOP_P(1,0,0,0,1), HOP_P(1,0,0,1,0), HOP_P(1,0,0,1,1),
+        HOP_P(1,0,1,0,0), HOP_P(1,0,1,0,1), HOP_P(1,0,1,1,0), HOP_P(1,0,1,1,1),
+        HOP_P(1,1,0,0,0), HOP_P(1,1,0,0,1), HOP_P(1,1,0,1,0), HOP_P(1,1,0,1,1),
+        HOP_P(1,1,1,0,0), HOP_P(1,1,1,0,1), HOP_P(1,1,1,1,0), HOP_P(1,1,1,1,1),
+#undef HOP_P
+    };
+    pass_ = table[(parts_.tangential ? 16 : 0) + (parts_.rolling ? 8 : 0) +
+                  (parts_.record_force ? 4 : 0) + (per ? 2 : 0) + (parts_.clamp_normal ? 1 : 0)];
+}
+
+void Simulation::set_interactions(const Interaction& pp, const Interaction& pw) {
+    model_.particle_particle = pp;
+    model_.particle_wall = pw;
+    setup_constants();
+}
+
+void Simulation::set_force_recording(bool on) {
+    model_.record_forces = on;
+    p_.set_force_recording(on);
+    setup_constants();
+}
+
+void Simulation::refresh_forces() {
+    need_rebuild_ = true;
+    compute_forces();
+}
+
+void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old,
+                         const std::vector<std::int64_t>& old_to_new) {
+    const auto t0 = Clock::now();
+    const Domain& dom = model_.domain;
+    const std::size_t N = p_.size();
+    if (dom.any_periodic()) {
+        const Vec3 L = dom.length();
+        for (std::size_t i = 0; i < N; ++i)
+            for (int a = 0; a < 3; ++a)
+                if (dom.periodic[a]) {
+                    double& c = p_.x[i][a];
+                    c -= L[a] * std::floor((c - dom.lo[a]) / L[a]);
+                    if (c >= dom.hi[a]) c = dom.lo[a];
+                }
+    }
+    PairList fresh;
+    build_pair_list(p_, dom, skin_, *pool_, fresh);
+    WallList wfresh;
+    build_wall_list(p_, model_.walls, skin_, *pool_, wfresh);
+    if (parts_.tangential) {
+        transfer_history(pairs_, new_to_old, old_to_new, fresh);
+        transfer_history(wlist_, new_to_old, wfresh);
+    }
+    pairs_ = std::move(fresh);
+    wlist_ = std::move(wfresh);
+    x_at_build_ = p_.x;
+    need_rebuild_ = false;
+    ++prof_.rebuilds;
+    prof_.t_neighbor += seconds_since(t0);
+}
+
+void Simulation::remove_particles(const std::vector<char>& keep) {
+    const std::size_t Nold = p_.size();
+    auto old_to_new = p_.compact(keep);
+    std::vector<std::int64_t> new_to_old(p_.size());
+    for (std::size_t i = 0; i < Nold; ++i)
+        if (old_to_new[i] >= 0) new_to_old[old_to_new[i]] = std::int64_t(i);
+    // Rebuild now so that the history follows the surviving particles.
+    rebuild(new_to_old, old_to_new);
+}
+
+void Simulation::open_gate(const std::string& name) {
+    for (auto& w : model_.walls)
+        if (w.is_gate && (name.empty() || w.name == name)) w.enabled = false;
+}
+
+void Simulation::open_due_gates() {
+    for (auto& w : model_.walls)
+        if (w.is_gate && w.enabled && time_ >= w.open_time) w.enabled = false;
+}
+
+template <bool Tang, bool Roll, bool Rec, bool Per, bool Clamp>
+void Simulation::force_pass() {
+    const std::size_t N = p_.size();
+    const int T = pool_->size();
+    const bool serial = pool_->serial(N);
+    const int nbuf = serial ? 1 : T;
+    if (int(buf_f_.size()) < nbuf) {
+        buf_f_.resize(nbuf); buf_t_.resize(nbuf); buf_fs_.resize(nbuf);
+    }
+    thread_max_overlap_.assign(nbuf, 0.0);
+    thread_contacts_.assign(nbuf, 0);
+    const std::size_t nm = model_.materials.size();
+    const double dt = model_.dt;
+    const Vec3 g = model_.gravity;
+    const Vec3 L = model_.domain.length();
+
+    const auto t0 = Clock::now();
+    pool_->parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
+        // Buffers: thread 0 uses the particle arrays, others their own (zeroed here).
+        Vec3* F;
+        Vec3* Tq;
+        double* FS = nullptr;
+        if (tid == 0) {
+            F = p_.f.data(); Tq = p_.t.data();
+            if constexpr (Rec) FS = p_.force_sum.data();
+            for (std::size_t i = 0; i < N; ++i) { F[i].setZero(); Tq[i].setZero(); }
+            if constexpr (Rec) std::fill(FS, FS + N, 0.0);
+        } else {
+            buf_f_[tid].assign(N, Vec3::Zero());
+            buf_t_[tid].assign(N, Vec3::Zero());
+            F = buf_f_[tid].data(); Tq = buf_t_[tid].data();
+            if constexpr (Rec) { buf_fs_[tid].assign(N, 0.0); FS = buf_fs_[tid].data(); }
+        }
+        double maxov = 0;
+        std::size_t ncont = 0;
+        const Vec3* X = p_.x.data();
+        const Vec3* V = p_.v.data();
+        const Vec3* W = p_.w.data();
+        const double* R = p_.radius.data();
+        const double* M = p_.mass.data();
+        const double* I = p_.inertia.data();
+        const auto* MAT = p_.material.data();
+        for (std::size_t i = b; i < e; ++i) {
+            const Vec3 xi = X[i];
+            const double ri = R[i];
+            for (Index k = pairs_.offset[i]; k < pairs_.offset[i + 1]; ++k) {
+                const Index j = pairs_.j[k];
+                Vec3 d = X[j] - xi;
+                if constexpr (Per) d += image_shift(pairs_.image[k], L);
+                const double rj = R[j];
+                const double rs = ri + rj;
+                const double dist2 = d.squaredNorm();
+                if (dist2 >= rs * rs) {
+                    if constexpr (Tang) pairs_.hist[k].setZero();
+                    continue;
+                }
+                const double dist = std::sqrt(dist2);
+                ContactGeometry geo;
+                geo.n = d / dist;
+                geo.delta = rs - dist;
+                geo.li = ri - 0.5 * geo.delta;
+                geo.lj = rj - 0.5 * geo.delta;
+                const double reff = ri * rj / rs;
+                const double meff = M[i] * M[j] / (M[i] + M[j]);
+                Vec3 dummy;
+                Vec3* hist = &dummy;
+                if constexpr (Tang) hist = &pairs_.hist[k];
+                const auto c = hertz_mindlin<Tang, Roll, Clamp>(
+                    pp_[MAT[i] * nm + MAT[j]], geo, reff, meff, V[i] - V[j], W[i], W[j], ri, rj,
+                    I[i], I[j], hist, dt);
+                F[i] += c.force;
+                F[j] -= c.force;
+                Tq[i] += c.torque_i;
+                Tq[j] += c.torque_j;
+                if constexpr (Rec) {
+                    const double fm = c.force.norm();
+                    FS[i] += fm;
+                    FS[j] += fm;
+                }
+                maxov = std::max(maxov, geo.delta / std::min(ri, rj));
+                ++ncont;
+            }
+        }
+        thread_max_overlap_[tid] = maxov;
+        thread_contacts_[tid] = ncont;
+    });
+    const auto t1 = Clock::now();
+    prof_.t_pairs += std::chrono::duration<double>(t1 - t0).count();
+
+    // Reduction (fixed order), gravity, then wall contacts per particle (owner only: no race).
+    pool_->parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
+        double maxov = 0;
+        std::size_t ncont = 0;
+        for (std::size_t i = b; i < e; ++i) {
+            for (int t = 1; t < nbuf; ++t) {
+                p_.f[i] += buf_f_[t][i];
+                p_.t[i] += buf_t_[t][i];
+                if constexpr (Rec) p_.force_sum[i] += buf_fs_[t][i];
+            }
+            p_.f[i] += p_.mass[i] * g;
+            const double ri = p_.radius[i];
+            Vec3 used[8];
+            std::uint16_t used_wall[8];
+            int nused = 0;
+            for (Index k = wlist_.offset[i]; k < wlist_.offset[i + 1]; ++k) {
+                const Wall& wall = model_.walls[wlist_.wall[k]];
+                if (!wall.enabled) {
+                    if constexpr (Tang) wlist_.hist[k].setZero();
+                    continue;
+                }
+                const WallPoint wp = wall.closest(p_.x[i], wlist_.elem[k]);
+                if (wp.dist2 >= ri * ri || wp.dist2 <= 1e-24 * ri * ri) {
+                    if constexpr (Tang) wlist_.hist[k].setZero();
+                    continue;
+                }
+                if (wall.kind == Wall::Kind::mesh && wp.feature == 1) {
+                    // An edge or vertex shared by several triangles counts once.
+                    bool dup = false;
+                    for (int u = 0; u < nused; ++u)
+                        if (used_wall[u] == wlist_.wall[k] &&
+                            (used[u] - wp.point).squaredNorm() <= 1e-20 * ri * ri) dup = true;
+                    if (dup) {
+                        if constexpr (Tang) wlist_.hist[k].setZero();
+                        continue;
+                    }
+                    if (nused < 8) { used[nused] = wp.point; used_wall[nused] = wlist_.wall[k]; ++nused; }
+                }
+                const double dist = std::sqrt(wp.dist2);
+                ContactGeometry geo;
+                geo.n = (wp.point - p_.x[i]) / dist;
+                geo.delta = ri - dist;
+                geo.li = ri - 0.5 * geo.delta;
+                geo.lj = 0;
+                Vec3 dummy;
+                Vec3* hist = &dummy;
+                if constexpr (Tang) hist = &wlist_.hist[k];
+                const auto c = hertz_mindlin<Tang, Roll, Clamp>(
+                    pw_[p_.material[i]], geo, ri, p_.mass[i], p_.v[i], p_.w[i], Vec3::Zero(), ri,
+                    0.0, p_.inertia[i], 0.0, hist, dt);
+                p_.f[i] += c.force;
+                p_.t[i] += c.torque_i;
+                if constexpr (Rec) p_.force_sum[i] += c.force.norm();
+                maxov = std::max(maxov, geo.delta / ri);
+                ++ncont;
+            }
+        }
+        thread_max_overlap_[tid] = std::max(thread_max_overlap_[tid], maxov);
+        thread_contacts_[tid] += ncont;
+    });
+    prof_.t_walls += seconds_since(t1);
+    max_overlap_ = 0;
+    n_contacts_ = 0;
+    for (int t = 0; t < nbuf; ++t) {
+        max_overlap_ = std::max(max_overlap_, thread_max_overlap_[t]);
+        n_contacts_ += thread_contacts_[t];
+    }
+}
+
+void Simulation::compute_forces() {
+    if (need_rebuild_) rebuild();
+    (this->*pass_)();
+}
+
+StepStatus Simulation::step() {
+    const std::size_t N = p_.size();
+    const double dt = model_.dt;
+    const double half = 0.5 * dt;
+    const double trigger = 0.25 * skin_ * skin_;  // (skin/2)^2
+    auto t0 = Clock::now();
+    std::vector<char> moved(pool_->size(), 0);
+    pool_->parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
+        bool any = false;
+        for (std::size_t i = b; i < e; ++i) {
+            p_.v[i] += (half * p_.inv_mass[i]) * p_.f[i];
+            p_.w[i] += (half * p_.inv_inertia[i]) * p_.t[i];
+            p_.x[i] += dt * p_.v[i];
+            any |= (p_.x[i] - x_at_build_[i]).squaredNorm() > trigger;
+        }
+        moved[tid] = any;
+    });
+    for (char m : moved) need_rebuild_ |= (m != 0);
+    time_ += dt;
+    ++steps_;
+    open_due_gates();
+    prof_.t_integrate += seconds_since(t0);
+
+    compute_forces();
+
+    t0 = Clock::now();
+    std::vector<char> bad(pool_->size(), 0);
+    pool_->parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
+        bool nonfinite = false;
+        for (std::size_t i = b; i < e; ++i) {
+            p_.v[i] += (half * p_.inv_mass[i]) * p_.f[i];
+            p_.w[i] += (half * p_.inv_inertia[i]) * p_.t[i];
+            nonfinite |= !p_.v[i].allFinite();
+        }
+        bad[tid] = nonfinite;
+    });
+    prof_.t_integrate += seconds_since(t0);
+    for (char c : bad)
+        if (c) return StepStatus::non_finite;
+    return StepStatus::ok;
+}
+
+Energies Simulation::energies() const {
+    Energies e;
+    const std::size_t N = p_.size();
+    for (std::size_t i = 0; i < N; ++i) {
+        e.kinetic_translational += 0.5 * p_.mass[i] * p_.v[i].squaredNorm();
+        e.kinetic_rotational += 0.5 * p_.inertia[i] * p_.w[i].squaredNorm();
+        e.potential -= p_.mass[i] * model_.gravity.dot(p_.x[i]);
+    }
+    const std::size_t nm = model_.materials.size();
+    const Vec3 L = model_.domain.length();
+    const bool per = model_.domain.any_periodic();
+    for (std::size_t i = 0; i < N; ++i) {
+        for (Index k = pairs_.offset[i]; k < pairs_.offset[i + 1]; ++k) {
+            const Index j = pairs_.j[k];
+            Vec3 d = p_.x[j] - p_.x[i];
+            if (per) d += image_shift(pairs_.image[k], L);
+            const double rs = p_.radius[i] + p_.radius[j];
+            const double delta = rs - d.norm();
+            if (delta <= 0) continue;
+            const auto& pc = pp_[p_.material[i] * nm + p_.material[j]];
+            const double reff = p_.radius[i] * p_.radius[j] / rs;
+            e.elastic += (8.0 / 15.0) * pc.y_star * std::sqrt(reff) * std::pow(delta, 2.5);
+            if (!pairs_.hist.empty())
+                e.elastic += 0.5 * 8.0 * pc.g_star * std::sqrt(reff * delta) * pairs_.hist[k].squaredNorm();
+        }
+        for (Index k = wlist_.offset[i]; k < wlist_.offset[i + 1]; ++k) {
+            const Wall& wall = model_.walls[wlist_.wall[k]];
+            if (!wall.enabled) continue;
+            const WallPoint wp = wall.closest(p_.x[i], wlist_.elem[k]);
+            const double delta = p_.radius[i] - std::sqrt(wp.dist2);
+            if (delta <= 0) continue;
+            const auto& pc = pw_[p_.material[i]];
+            e.elastic += (8.0 / 15.0) * pc.y_star * std::sqrt(p_.radius[i]) * std::pow(delta, 2.5);
+            if (!wlist_.hist.empty())
+                e.elastic += 0.5 * 8.0 * pc.g_star * std::sqrt(p_.radius[i] * delta) * wlist_.hist[k].squaredNorm();
+        }
+    }
+    return e;
+}
+
+std::uint64_t Simulation::state_hash() const {
+    std::uint64_t h = 1469598103934665603ull;
+    auto mix = [&](const void* data, std::size_t bytes) {
+        const auto* c = static_cast<const unsigned char*>(data);
+        for (std::size_t k = 0; k < bytes; ++k) { h ^= c[k]; h *= 1099511628211ull; }
+    };
+    mix(p_.x.data(), p_.x.size() * sizeof(Vec3));
+    mix(p_.v.data(), p_.v.size() * sizeof(Vec3));
+    mix(p_.w.data(), p_.w.size() * sizeof(Vec3));
+    return h;
+}
+
+}  // namespace hopper
