@@ -71,19 +71,19 @@ int run_scene(const RunOptions& opt) {
                       << " particles, ids 0 to " << (particles.size() ? particles.size() - 1 : 0) << "\n";
             return 2;
         }
-    fs::path out = opt.out.empty() ? fs::path("runs") / scene.name : fs::path(opt.out);
-    std::error_code ec;
-    fs::create_directories(out, ec);
-    if (ec) {
-        std::cerr << "error: --out " << out << ": cannot create the directory: " << ec.message() << "\n";
-        return 2;
-    }
 
     std::unique_ptr<hopper::Simulation> sim;
     try {
         sim = std::make_unique<hopper::Simulation>(std::move(model), std::move(particles));
     } catch (const std::exception& e) {
         std::cerr << "error: " << e.what() << "\n";
+        return 2;
+    }
+    fs::path out = opt.out.empty() ? fs::path("runs") / scene.name : fs::path(opt.out);
+    std::error_code ec;
+    fs::create_directories(out, ec);
+    if (ec) {
+        std::cerr << "error: --out " << out << ": cannot create the directory: " << ec.message() << "\n";
         return 2;
     }
     const double dt = sim->model().dt;

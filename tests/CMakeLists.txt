@@ -1,2 +1,20 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
+
+# One test program per engine module; all registered with CTest.
+function(hopper_test name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE engine_scene GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE HOPPER_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                             HOPPERDEM_BIN="$<TARGET_FILE:hopperdem>")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+hopper_test(test_contact)
+hopper_test(test_neighbor)
+hopper_test(test_periodic)
+hopper_test(test_walls)
+hopper_test(test_determinism)
+hopper_test(test_scene)
+hopper_test(test_cli)
+add_dependencies(test_cli hopperdem)

@@ -97,7 +97,7 @@ std::vector<ParamSpec> make_specs() {
         s.read = [](const Scene& sc, const std::string&) -> std::optional<ParamValue> { return sc.model.dt; };
     }
     b.real("simulation.dt_safety", "-", 0.01, 1.0,
-           "Largest allowed dt as a fraction of the critical time step (the smaller of the Rayleigh time and 1/10 of the Hertz contact duration).",
+           "Largest allowed dt as a fraction of the Rayleigh time of the smallest particle present.",
            "0.3", [](Scene& s, const std::string&) -> double& { return s.dt_safety; }).lo_open = false;
     {
         auto& s = b.add("simulation.allow_large_dt", ParamType::boolean, "-",

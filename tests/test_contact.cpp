@@ -1,0 +1,242 @@
+// Particle-level benchmarks of Chung & Ooi (2011, Granular Matter 13:643-656) and the
+// restitution, friction and rolling-friction parts of the contact law, against analytic answers.
+#include "fixture.h"
+
+#include "hopper/contact_law.h"
+
+using namespace hoptest;
+using hopper::Simulation;
+
+namespace {
+
+// Materials of Chung & Ooi (2011), Table 1 of the benchmark paper.
+const hopper::Material kGlass = material(4.8e10, 0.20, 2800);
+const hopper::Material kLimestone = material(2.0e10, 0.25, 2500);
+const hopper::Material kAlAlloy = material(7.0e10, 0.33, 2699);
+const hopper::Material kMgAlloy = material(4.0e10, 0.35, 1800);
+const hopper::Material kAlOxide = material(3.8e11, 0.23, 4000);
+const hopper::Material kRigid = material(1e20, 0.23, 1);  // a wall that does not deform
+
+struct PairCase {
+    hopper::Material a, b;
+    double ra, rb, v;  // radii (m), approach speed (m/s)
+};
+
+// Head-on impact of two spheres; compares duration, peak overlap and peak force with Hertz.
+void check_pair_against_hertz(const PairCase& c) {
+    const double ma = c.a.density * 4.0 / 3.0 * hopper::kPi * std::pow(c.ra, 3);
+    const double mb = c.b.density * 4.0 / 3.0 * hopper::kPi * std::pow(c.rb, 3);
+    const double ystar = hopper::effective_youngs(c.a, c.b);
+    const double reff = c.ra * c.rb / (c.ra + c.rb), meff = ma * mb / (ma + mb);
+    const double tc = hopper::hertz_contact_time(ystar, reff, meff, c.v);
+    const double dmax = hopper::hertz_max_overlap(ystar, reff, meff, c.v);
+    const double fmax = 4.0 / 3.0 * ystar * std::sqrt(reff) * std::pow(dmax, 1.5);
+
+    auto model = bare_model(c.a, tc / 2000);
+    model.materials.push_back(c.b);
+    hopper::Particles p;
+    // Momentum-balanced velocities: the centre of mass is at rest.
+    const double va = c.v * mb / (ma + mb), vb = -c.v * ma / (ma + mb);
+    const double gap = 1e-4 * (c.ra + c.rb);
+    p.add(Vec3(-c.ra - gap, 0, 0), Vec3(va, 0, 0), Vec3::Zero(), 2 * c.ra, c.a.density, 0, 0);
+    p.add(Vec3(c.rb + gap, 0, 0), Vec3(vb, 0, 0), Vec3::Zero(), 2 * c.rb, c.b.density, 1, 1);
+    Simulation sim(model, p);
+    const auto imp = run_impact(sim, pair_overlap, 200000);
+    // Tolerances: dt = tc/2000 makes the integration error of velocity Verlet ~1e-6; 0.2 %
+    // leaves room for the interpolated start and end of the contact.
+    EXPECT_NEAR(imp.duration / tc, 1.0, 2e-3);
+    EXPECT_NEAR(imp.max_overlap / dmax, 1.0, 2e-3);
+    EXPECT_NEAR(imp.max_force / fmax, 1.0, 2e-3);
+    // Elastic: the rebound speed equals the approach speed (energy conserved to 1e-4).
+    const double vrel = sim.particles().v[1].x() - sim.particles().v[0].x();
+    EXPECT_NEAR(vrel / c.v, 1.0, 1e-4);
+}
+
+// One sphere on a plane wall, head-on, at speed v; returns the rebound speed ratio and impact.
+struct WallImpactResult {
+    Impact impact;
+    Vec3 v_after, w_after;
+};
+WallImpactResult wall_impact(const hopper::Material& sphere, const hopper::Material& wall, double r,
+                             const Vec3& v0, const hopper::Interaction& in, double dt_fraction = 2000,
+                             bool clamp = false) {
+    const double m = sphere.density * 4.0 / 3.0 * hopper::kPi * r * r * r;
+    const double ystar = hopper::effective_youngs(sphere, wall);
+    const double tc = hopper::hertz_contact_time(ystar, r, m, std::abs(v0.z()));
+    auto model = bare_model(sphere, tc / dt_fraction);
+    model.wall_material = wall;
+    model.particle_wall = in;
+    model.clamp_normal_force = clamp;
+    model.walls.push_back(plane_wall(Vec3::Zero(), Vec3::UnitZ()));
+    hopper::Particles p;
+    p.add(Vec3(0, 0, r * (1 + 1e-4)), v0, Vec3::Zero(), 2 * r, sphere.density, 0, 0);
+    Simulation sim(model, p);
+    auto ov = [](const Simulation& s) { return s.particles().radius[0] - s.particles().x[0].z(); };
+    WallImpactResult res;
+    res.impact = run_impact(sim, ov, 400000);
+    res.v_after = sim.particles().v[0];
+    res.w_after = sim.particles().w[0];
+    return res;
+}
+
+}  // namespace
+
+// Test 1: elastic normal impact of two identical spheres (glass and limestone, R = 10 mm,
+// 10 m/s each).
+TEST(ChungOoi, Test1_TwoIdenticalSpheres) {
+    check_pair_against_hertz({kGlass, kGlass, 0.010, 0.010, 20.0});
+    check_pair_against_hertz({kLimestone, kLimestone, 0.010, 0.010, 20.0});
+}
+
+// Test 2: elastic normal impact of a sphere on a wall of another material (aluminium alloy
+// sphere, R = 0.1 m, 0.2 m/s, on a magnesium alloy wall; and the reverse).
+TEST(ChungOoi, Test2_SphereOnWallOfAnotherMaterial) {
+    for (auto [s, w] : {std::pair{kAlAlloy, kMgAlloy}, std::pair{kMgAlloy, kAlAlloy}}) {
+        const double r = 0.1, v = 0.2;
+        const double m = s.density * 4.0 / 3.0 * hopper::kPi * r * r * r;
+        const double ystar = hopper::effective_youngs(s, w);
+        const double tc = hopper::hertz_contact_time(ystar, r, m, v);
+        const double dmax = hopper::hertz_max_overlap(ystar, r, m, v);
+        const double fmax = 4.0 / 3.0 * ystar * std::sqrt(r) * std::pow(dmax, 1.5);
+        const auto res = wall_impact(s, w, r, Vec3(0, 0, -v), {1.0, 0.0, 0.0});
+        EXPECT_NEAR(res.impact.duration / tc, 1.0, 2e-3);
+        EXPECT_NEAR(res.impact.max_overlap / dmax, 1.0, 2e-3);
+        EXPECT_NEAR(res.impact.max_force / fmax, 1.0, 2e-3);
+        EXPECT_NEAR(res.v_after.z() / v, 1.0, 1e-4);
+    }
+}
+
+// Test 3: normal impact with damping: measured restitution equals the set value, within 1 %,
+// for sphere-sphere and sphere-wall, e = 0.99, 0.5, 0.1 (the normal force may turn slightly
+// attractive at the end of the contact: see docs/contact-model.md).
+TEST(ChungOoi, Test3_RestitutionSphereWall) {
+    for (double e : {0.99, 0.5, 0.1}) {
+        const auto res = wall_impact(kGlass, kGlass, 0.005, Vec3(0, 0, -1.0), {e, 0.0, 0.0});
+        EXPECT_NEAR(res.v_after.z() / 1.0, e, 0.01 * e) << "e = " << e;
+    }
+}
+
+TEST(ChungOoi, Test3_RestitutionSphereSphere) {
+    for (double e : {0.99, 0.5, 0.1}) {
+        auto model = bare_model(kGlass, 1e-8);
+        model.particle_particle = {e, 0.0, 0.0};
+        hopper::Particles p;
+        p.add(Vec3(-0.00501, 0, 0), Vec3(0.5, 0, 0), Vec3::Zero(), 0.01, kGlass.density, 0, 0);
+        p.add(Vec3(0.00501, 0, 0), Vec3(-0.5, 0, 0), Vec3::Zero(), 0.01, kGlass.density, 0, 1);
+        Simulation sim(model, p);
+        run_impact(sim, pair_overlap, 100000);
+        const double vrel = sim.particles().v[1].x() - sim.particles().v[0].x();
+        EXPECT_NEAR(vrel / 1.0, e, 0.01 * e) << "e = " << e;
+    }
+}
+
+// With the normal force clamped at zero the effective restitution rises at low e
+// (documented in docs/contact-model.md).
+TEST(ContactLaw, ClampedNormalForceRaisesLowRestitution) {
+    const auto r05 = wall_impact(kGlass, kGlass, 0.005, Vec3(0, 0, -1.0), {0.5, 0.0, 0.0}, 2000, true);
+    const auto r01 = wall_impact(kGlass, kGlass, 0.005, Vec3(0, 0, -1.0), {0.1, 0.0, 0.0}, 2000, true);
+    EXPECT_NEAR(r05.v_after.z(), 0.55, 0.03);
+    EXPECT_NEAR(r01.v_after.z(), 0.25, 0.04);
+}
+
+// Test 5 (spheres of different sizes and materials): Hertz with r* and m*.
+TEST(ChungOoi, Test5_SpheresOfDifferentSizes) {
+    check_pair_against_hertz({kGlass, kGlass, 0.010, 0.005, 1.0});
+    check_pair_against_hertz({kGlass, kLimestone, 0.010, 0.001, 5.0});
+    check_pair_against_hertz({kAlOxide, kGlass, 0.0025, 0.025, 3.9});
+}
+
+// Test 4: oblique impact of an alumina sphere (R = 2.5 mm) on a rigid plane at 3.9 m/s over a
+// range of incident angles (mu = 0.092, e = 0.98 as in Chung & Ooi, after Kharaz et al. 2001).
+// Gross sliding (tan(theta) > 7/2 mu (1 + e)) has closed-form answers from impulse theory:
+//   v_t' = v_t - mu (1 + e) v_n,   w' R = 5/2 mu (1 + e) v_n.
+// Below it the contact sticks over part of the impact (Mindlin's tangential compliance makes the
+// tangential force oscillate): the spin grows with the angle, bounded by the sliding value, and
+// peaks at the transition.
+TEST(ChungOoi, Test4_ObliqueImpactOnWall) {
+    const double mu = 0.092, e = 0.98, r = 0.0025, V = 3.9;
+    const double theta_c = std::atan(3.5 * mu * (1 + e));
+    double prev_wr = -1;
+    double peak_wr = 0;
+    for (double deg : {5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 45.0, 55.0, 65.0, 75.0, 85.0}) {
+        const double th = deg * hopper::kPi / 180;
+        const double vt = V * std::sin(th), vn = V * std::cos(th);
+        const auto res = wall_impact(kAlOxide, kRigid, r, Vec3(vt, 0, -vn), {e, mu, 0.0}, 1000);
+        const double vt_after = res.v_after.x();
+        const double wr = res.w_after.y() * r;  // positive w_y rolls in +x
+        EXPECT_NEAR(res.v_after.z() / vn, e, 0.01 * e) << deg;
+        if (th > theta_c * 1.15) {
+            // Sliding throughout: impulse theory, within 1 %.
+            EXPECT_NEAR(vt_after / vt, 1 - mu * (1 + e) / std::tan(th), 0.01) << deg;
+            EXPECT_NEAR(wr / (2.5 * mu * (1 + e) * vn), 1.0, 0.01) << deg;
+            EXPECT_LT(wr, prev_wr + 1e-12) << "spin falls with angle in the sliding regime, " << deg;
+        } else if (th < theta_c * 0.85) {
+            // Sticking: spin grows with angle, the tangential velocity at rebound is reduced.
+            EXPECT_GT(wr, prev_wr) << deg;
+            EXPECT_LT(vt_after / vt, 1.0) << deg;
+            // Friction bounds the tangential impulse: mu times the normal one.
+            EXPECT_LE(wr, 2.5 * mu * (1 + e) * vn * 1.001) << deg;
+        }
+        peak_wr = std::max(peak_wr, wr);
+        prev_wr = wr;
+    }
+    // The spin peaks at the transition, at 5/2 mu (1 + e) v_n there (impulse theory).
+    EXPECT_NEAR(peak_wr / (2.5 * mu * (1 + e) * V * std::cos(theta_c)), 1.0, 0.15);
+}
+
+// Coulomb limit: a block of spheres sliding... a single sphere sliding on a plane with no spin
+// decelerates at mu g while it slides, and reaches rolling at v = 5/7 v0 (rigid-body answer).
+TEST(ContactLaw, SlidingSphereReachesRollingAtFiveSevenths) {
+    auto model = bare_model(kGlass, 2e-6);
+    model.gravity = Vec3(0, 0, -9.81);
+    model.particle_wall = {0.5, 0.3, 0.0};
+    model.walls.push_back(plane_wall(Vec3::Zero(), Vec3::UnitZ()));
+    const double r = 0.005, v0 = 1.0;
+    const double m = kGlass.density * 4.0 / 3.0 * hopper::kPi * r * r * r;
+    const double ystar = hopper::effective_youngs(kGlass, kGlass);
+    const double d0 = std::pow(m * 9.81 * 0.75 / (ystar * std::sqrt(r)), 2.0 / 3.0);  // static overlap
+    hopper::Particles p;
+    p.add(Vec3(0, 0, r - d0), Vec3(v0, 0, 0), Vec3::Zero(), 2 * r, kGlass.density, 0, 0);
+    Simulation sim(model, p);
+    // Rolling is reached at t = 2 v0 / (7 mu g) = 0.0971 s.
+    for (int s = 0; s < int(0.2 / model.dt); ++s) sim.step();
+    const auto& q = sim.particles();
+    EXPECT_NEAR(q.v[0].x() / v0, 5.0 / 7.0, 0.01);
+    EXPECT_NEAR(q.w[0].y() * r / q.v[0].x(), 1.0, 0.01);  // rolling without slip
+}
+
+// Rolling friction: a sphere rolling on a plane under M_r = mu_r F_n R decelerates at
+// 5/7 mu_r g (rigid body, rolling without slip), and stops without chatter.
+TEST(ContactLaw, RollingFrictionDecelerationAndRest) {
+    auto model = bare_model(kGlass, 2e-6);
+    model.gravity = Vec3(0, 0, -9.81);
+    const double mur = 0.05;
+    model.particle_wall = {0.5, 0.6, mur};
+    model.walls.push_back(plane_wall(Vec3::Zero(), Vec3::UnitZ()));
+    const double r = 0.005, v0 = 0.2;
+    const double m = kGlass.density * 4.0 / 3.0 * hopper::kPi * r * r * r;
+    const double ystar = hopper::effective_youngs(kGlass, kGlass);
+    const double d0 = std::pow(m * 9.81 * 0.75 / (ystar * std::sqrt(r)), 2.0 / 3.0);
+    hopper::Particles p;
+    p.add(Vec3(0, 0, r - d0), Vec3(v0, 0, 0), Vec3(0, v0 / r, 0), 2 * r, kGlass.density, 0, 0);
+    Simulation sim(model, p);
+    const double t1 = 0.2;
+    for (int s = 0; s < int(t1 / model.dt); ++s) sim.step();
+    const double expected = v0 - 5.0 / 7.0 * mur * 9.81 * t1;
+    EXPECT_NEAR(sim.particles().v[0].x(), expected, 0.02 * v0);
+    // It comes to rest at t = 0.58 s and stays there (no rolling-friction chatter).
+    for (int s = 0; s < int(0.6 / model.dt); ++s) sim.step();
+    EXPECT_LT(std::abs(sim.particles().v[0].x()), 1e-5);
+    EXPECT_LT(std::abs(sim.particles().w[0].y()), 1e-5 / r);
+}
+
+// The Table 1 constants: the corrected 1/G* and the restitution-to-beta map.
+TEST(ContactLaw, EffectiveModuli) {
+    const auto a = material(1e8, 0.25, 2460);
+    EXPECT_NEAR(hopper::effective_youngs(a, a), 1e8 / (2 * (1 - 0.0625)), 1e-3);
+    // G = Y / (2 (1 + v)); G* = G / (2 (2 - v)) for identical materials.
+    const double G = 1e8 / 2.5;
+    EXPECT_NEAR(hopper::effective_shear(a, a), G / (2 * 1.75), 1e-3);
+    EXPECT_DOUBLE_EQ(hopper::damping_beta(1.0), 0.0);
+    EXPECT_NEAR(hopper::damping_beta(0.5), 0.2155, 1e-4);
+}

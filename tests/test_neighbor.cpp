@@ -1,0 +1,111 @@
+// Neighbour search against an all-pairs reference, for polydisperse sets with a size ratio of
+// 10 (and 20), with and without periodic axes, with 1 and 3 threads.
+#include "fixture.h"
+
+#include "hopper/neighbor.h"
+
+#include <random>
+#include <set>
+
+using namespace hoptest;
+
+namespace {
+
+hopper::Particles random_set(std::size_t n, double rmin, double rmax, const Vec3& box, unsigned seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(0, 1);
+    hopper::Particles p;
+    for (std::size_t i = 0; i < n; ++i) {
+        // Log-uniform radii: many small, some large (overlaps allowed: this tests the search).
+        const double r = rmin * std::pow(rmax / rmin, u(rng));
+        p.add(Vec3(u(rng) * box.x(), u(rng) * box.y(), u(rng) * box.z()), Vec3::Zero(), Vec3::Zero(), 2 * r,
+              2500, 0, std::uint32_t(i));
+    }
+    return p;
+}
+
+std::set<std::pair<hopper::Index, hopper::Index>> list_pairs(const hopper::PairList& l) {
+    std::set<std::pair<hopper::Index, hopper::Index>> s;
+    for (std::size_t i = 0; i + 1 < l.offset.size(); ++i)
+        for (auto k = l.offset[i]; k < l.offset[i + 1]; ++k) {
+            const auto j = l.j[k];
+            EXPECT_TRUE(s.emplace(std::min<hopper::Index>(i, j), std::max<hopper::Index>(i, j)).second)
+                << "pair found twice: " << i << " " << j;
+        }
+    return s;
+}
+
+void compare(const hopper::Particles& p, const hopper::Domain& dom, double skin, int threads) {
+    hopper::ThreadPool pool(threads);
+    hopper::PairList list;
+    hopper::build_pair_list(p, dom, skin, pool, list);
+    const auto got = list_pairs(list);
+    const auto ref = hopper::all_pairs(p, dom, skin);
+    const std::set<std::pair<hopper::Index, hopper::Index>> want(ref.begin(), ref.end());
+    EXPECT_EQ(got.size(), want.size());
+    EXPECT_TRUE(got == want);
+    EXPECT_GT(want.size(), p.size() / 4) << "the test set should be dense enough to have pairs";
+}
+
+}  // namespace
+
+TEST(Neighbor, MatchesAllPairsSizeRatio10) {
+    for (unsigned seed : {1u, 2u, 3u}) {
+        auto p = random_set(3000, 0.0005, 0.005, Vec3(0.1, 0.1, 0.1), seed);
+        hopper::Domain dom;
+        compare(p, dom, 0.0002, 1);
+        compare(p, dom, 0.0002, 3);
+    }
+}
+
+TEST(Neighbor, MatchesAllPairsSizeRatio20Periodic) {
+    auto p = random_set(3000, 0.00025, 0.005, Vec3(0.1, 0.1, 0.1), 7);
+    hopper::Domain dom;
+    dom.lo = Vec3::Zero();
+    dom.hi = Vec3(0.1, 0.1, 0.1);
+    dom.periodic = {true, false, true};
+    compare(p, dom, 0.0003, 2);
+}
+
+TEST(Neighbor, PeriodicBoxTooShortIsRefused) {
+    auto p = random_set(100, 0.004, 0.005, Vec3(0.02, 0.02, 0.02), 3);
+    hopper::Domain dom;
+    dom.lo = Vec3::Zero();
+    dom.hi = Vec3(0.02, 0.02, 0.02);
+    dom.periodic = {true, true, true};
+    hopper::ThreadPool pool(1);
+    hopper::PairList list;
+    EXPECT_THROW(hopper::build_pair_list(p, dom, 0.001, pool, list), std::runtime_error);
+}
+
+// History survives rebuilds: a sphere sliding on another keeps its tangential spring when the
+// lists are rebuilt every step and when an unrelated particle is removed (the indices shift):
+// the run matches, bit for bit, one that never rebuilds.
+TEST(Neighbor, HistorySurvivesRebuildAndRemoval) {
+    const auto glass = material(1e8, 0.25, 2460);
+    auto model = bare_model(glass, 1e-6);
+    model.particle_particle = {0.5, 0.6, 0.0};
+    hopper::Particles p;
+    p.add(Vec3(0, 0, 0), Vec3::Zero(), Vec3::Zero(), 0.005, glass.density, 0, 0);
+    p.add(Vec3(1.0, 0, 0), Vec3::Zero(), Vec3::Zero(), 0.005, glass.density, 0, 1);  // far away
+    p.add(Vec3(0, 0, 0.00499), Vec3(0.01, 0, -0.02), Vec3::Zero(), 0.005, glass.density, 0, 2);
+    hopper::Simulation a(model, p), b(model, p);
+    auto spring = [](const hopper::Simulation& sim) {
+        const auto& l = sim.pair_list();
+        for (std::size_t i = 0; i + 1 < l.offset.size(); ++i)
+            for (auto k = l.offset[i]; k < l.offset[i + 1]; ++k)
+                if (l.hist[k].norm() > 0) return l.hist[k];
+        return Vec3(Vec3::Zero());
+    };
+    for (int s = 0; s < 100; ++s) {
+        if (s == 30) b.remove_particles({1, 0, 1});
+        b.invalidate_lists();
+        a.step();
+        b.step();
+    }
+    EXPECT_EQ(b.particles().size(), 2u);
+    EXPECT_GT(spring(a).norm(), 0);
+    EXPECT_EQ(spring(a), spring(b));
+    EXPECT_EQ(a.particles().x[2], b.particles().x[1]);
+    EXPECT_EQ(a.particles().w[2], b.particles().w[1]);
+}
