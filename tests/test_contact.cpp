@@ -4,6 +4,8 @@
 
 #include "hopper/contact_law.h"
 
+#include <cstdio>
+
 using namespace hoptest;
 using hopper::Simulation;
 
@@ -47,6 +49,8 @@ void check_pair_against_hertz(const PairCase& c) {
     EXPECT_NEAR(imp.duration / tc, 1.0, 2e-3);
     EXPECT_NEAR(imp.max_overlap / dmax, 1.0, 2e-3);
     EXPECT_NEAR(imp.max_force / fmax, 1.0, 2e-3);
+    std::printf("[measured] pair r=%g/%g m v=%g m/s: duration %.4g s (Hertz %.4g), overlap %.4g m (%.4g), force %.4g N (%.4g)\n",
+                c.ra, c.rb, c.v, imp.duration, tc, imp.max_overlap, dmax, imp.max_force, fmax);
     // Elastic: the rebound speed equals the approach speed (energy conserved to 1e-4).
     const double vrel = sim.particles().v[1].x() - sim.particles().v[0].x();
     EXPECT_NEAR(vrel / c.v, 1.0, 1e-4);
@@ -113,6 +117,7 @@ TEST(ChungOoi, Test3_RestitutionSphereWall) {
     for (double e : {0.99, 0.5, 0.1}) {
         const auto res = wall_impact(kGlass, kGlass, 0.005, Vec3(0, 0, -1.0), {e, 0.0, 0.0});
         EXPECT_NEAR(res.v_after.z() / 1.0, e, 0.01 * e) << "e = " << e;
+        std::printf("[measured] sphere-wall e set %.2f measured %.5f\n", e, res.v_after.z());
     }
 }
 
@@ -127,6 +132,7 @@ TEST(ChungOoi, Test3_RestitutionSphereSphere) {
         run_impact(sim, pair_overlap, 100000);
         const double vrel = sim.particles().v[1].x() - sim.particles().v[0].x();
         EXPECT_NEAR(vrel / 1.0, e, 0.01 * e) << "e = " << e;
+        std::printf("[measured] sphere-sphere e set %.2f measured %.5f\n", e, vrel);
     }
 }
 
@@ -135,6 +141,7 @@ TEST(ChungOoi, Test3_RestitutionSphereSphere) {
 TEST(ContactLaw, ClampedNormalForceRaisesLowRestitution) {
     const auto r05 = wall_impact(kGlass, kGlass, 0.005, Vec3(0, 0, -1.0), {0.5, 0.0, 0.0}, 2000, true);
     const auto r01 = wall_impact(kGlass, kGlass, 0.005, Vec3(0, 0, -1.0), {0.1, 0.0, 0.0}, 2000, true);
+    std::printf("[measured] clamped normal force: e 0.5 -> %.4f, e 0.1 -> %.4f\n", r05.v_after.z(), r01.v_after.z());
     EXPECT_NEAR(r05.v_after.z(), 0.55, 0.03);
     EXPECT_NEAR(r01.v_after.z(), 0.25, 0.04);
 }
@@ -177,6 +184,8 @@ TEST(ChungOoi, Test4_ObliqueImpactOnWall) {
             // Friction bounds the tangential impulse: mu times the normal one.
             EXPECT_LE(wr, 2.5 * mu * (1 + e) * vn * 1.001) << deg;
         }
+        std::printf("[measured] oblique %4.0f deg: vt'/vt %.4f  w'R/vt %.4f  w'R/(2.5 mu (1+e) vn) %.4f  e_n %.4f\n", deg,
+                    vt_after / vt, wr / vt, wr / (2.5 * mu * (1 + e) * vn), res.v_after.z() / vn);
         peak_wr = std::max(peak_wr, wr);
         prev_wr = wr;
     }

@@ -162,9 +162,9 @@ TEST(Walls, StlErrorsAreClear) {
 }
 
 // e = 1 and no friction: the total energy (kinetic + potential + elastic) of a collection
-// bouncing in a closed box under gravity stays within 0.5 % of its start over 0.3 s
+// bouncing in a closed box under gravity stays within 0.1 % of its start over 0.3 s
 // (hundreds of collisions). dt is 1/40 of the Hertz contact time, so velocity Verlet's
-// energy error per collision is small; 0.5 % is the stated bound.
+// energy error per collision is small; 0.1 % is the stated bound (measured: 3e-5).
 TEST(Walls, ElasticCollectionConservesEnergy) {
     auto model = bare_model(kSoft, 5e-6);
     model.gravity = Vec3(0, 0, -9.81);
@@ -191,6 +191,7 @@ TEST(Walls, ElasticCollectionConservesEnergy) {
         ASSERT_EQ(sim.step(), hopper::StepStatus::ok);
         if (s % 1000 == 0) worst = std::max(worst, std::abs(sim.energies().total() - e0) / scale);
     }
-    EXPECT_LT(worst, 5e-3);
+    std::printf("[measured] elastic collection: worst relative energy drift %.3g over 0.3 s\n", worst);
+    EXPECT_LT(worst, 1e-3);
     for (const auto& x : sim.particles().x) ASSERT_TRUE((x.array() > 0).all() && (x.array() < L).all());
 }
