@@ -4,6 +4,8 @@ add_library(engine
   src/neighbor.cpp
   src/simulation.cpp
   src/thread_pool.cpp
+  src/psd.cpp
+  src/hopper.cpp
 )
 target_include_directories(engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(engine PUBLIC Eigen3::Eigen Threads::Threads)

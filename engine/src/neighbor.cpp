@@ -110,37 +110,57 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
         J.clear();
         IMG.clear();
         std::vector<std::pair<Index, std::uint8_t>> row;
+        // Raw pointers: the row pushes below must not force reloads of the particle arrays.
+        const Vec3* const X = p.x.data();
+        const double* const RAD = p.radius.data();
+        const Index* const START = g.start.data();
+        const Index* const ITEMS = g.items.data();
         for (std::size_t i = b; i < e; ++i) {
-            const Vec3 xi = p.x[i];
-            const double ri = p.radius[i];
+            const Vec3 xi = X[i];
+            const double ri = RAD[i];
             const double reach = 2 * ri + skin;
-            int cc[3], k[3];
+            // Exact cell range of the search cube x +- reach along each axis.
+            int c0[3], c1[3];
             for (int a = 0; a < 3; ++a) {
-                cc[a] = g.coord(xi[a], a);
-                k[a] = int(std::ceil(reach / g.cell[a]));
+                if (dom.periodic[a]) {
+                    c0[a] = int(std::floor((xi[a] - reach - g.lo[a]) / g.cell[a]));
+                    c1[a] = int(std::floor((xi[a] + reach - g.lo[a]) / g.cell[a]));
+                } else {
+                    c0[a] = g.coord(xi[a] - reach, a);
+                    c1[a] = g.coord(xi[a] + reach, a);
+                }
             }
             row.clear();
-            for (int dz = -k[2]; dz <= k[2]; ++dz) {
-                int z = cc[2] + dz, sz = 0;
+            for (int zz = c0[2]; zz <= c1[2]; ++zz) {
+                int z = zz, sz = 0;
                 if (dom.periodic[2]) { if (z < 0) { z += g.n[2]; sz = -1; } else if (z >= g.n[2]) { z -= g.n[2]; sz = 1; } }
-                else if (z < 0 || z >= g.n[2]) continue;
-                for (int dy = -k[1]; dy <= k[1]; ++dy) {
-                    int y = cc[1] + dy, sy = 0;
+                for (int yy = c0[1]; yy <= c1[1]; ++yy) {
+                    int y = yy, sy = 0;
                     if (dom.periodic[1]) { if (y < 0) { y += g.n[1]; sy = -1; } else if (y >= g.n[1]) { y -= g.n[1]; sy = 1; } }
-                    else if (y < 0 || y >= g.n[1]) continue;
-                    for (int dx = -k[0]; dx <= k[0]; ++dx) {
-                        int x = cc[0] + dx, sx = 0;
-                        if (dom.periodic[0]) { if (x < 0) { x += g.n[0]; sx = -1; } else if (x >= g.n[0]) { x -= g.n[0]; sx = 1; } }
-                        else if (x < 0 || x >= g.n[0]) continue;
-                        const std::size_t cell = g.index(x, y, z);
+                    // Cells along x are contiguous in the sorted items: scan each run of
+                    // cells [x0, x1] in one loop (a periodic x range that wraps gives two runs).
+                    auto scan = [&](int x0, int x1, int sx) {
                         const std::uint8_t code = std::uint8_t((sx + 1) + 3 * (sy + 1) + 9 * (sz + 1));
                         const Vec3 shift = periodic ? image_shift(code, L) : Vec3::Zero();
-                        for (Index q = g.start[cell]; q < g.start[cell + 1]; ++q) {
-                            const Index j = g.items[q];
-                            const double rj = p.radius[j];
-                            if (rj > ri || (rj == ri && j <= i)) continue;
+                        const Index qe = START[g.index(x1, y, z) + 1];
+                        for (Index q = START[g.index(x0, y, z)]; q < qe; ++q) {
+                            const Index j = ITEMS[q];
+                            const double rj = RAD[j];
                             const double cut = ri + rj + skin;
-                            if ((p.x[j] + shift - xi).squaredNorm() < cut * cut) row.emplace_back(j, code);
+                            // Owner test and distance test combined without branches (the owner
+                            // test is a coin flip the branch predictor cannot learn).
+                            const bool own = (rj < ri) | ((rj == ri) & (j > Index(i)));
+                            const bool near = (X[j] + shift - xi).squaredNorm() < cut * cut;
+                            if (own & near) row.emplace_back(j, code);
+                        }
+                    };
+                    if (!dom.periodic[0]) {
+                        scan(c0[0], c1[0], 0);
+                    } else {
+                        for (int xx = c0[0]; xx <= c1[0]; ++xx) {
+                            int x = xx, sx = 0;
+                            if (x < 0) { x += g.n[0]; sx = -1; } else if (x >= g.n[0]) { x -= g.n[0]; sx = 1; }
+                            scan(x, x, sx);
                         }
                     }
                 }
@@ -255,6 +275,24 @@ void transfer_history(const WallList& old, const std::vector<std::int64_t>& new_
                     break;
                 }
     }
+}
+
+std::vector<Index> spatial_order(const Particles& p, double cell) {
+    const std::size_t N = p.size();
+    std::vector<Index> order(N);
+    if (N == 0) return order;
+    Vec3 lo = p.x[0];
+    for (const auto& x : p.x) lo = lo.cwiseMin(x);
+    std::vector<std::uint64_t> key(N);
+    for (std::size_t i = 0; i < N; ++i) {
+        const Vec3 c = (p.x[i] - lo) / cell;
+        const auto cx = std::uint64_t(std::min(c.x(), 1048575.0)), cy = std::uint64_t(std::min(c.y(), 1048575.0)),
+                   cz = std::uint64_t(std::min(c.z(), 1048575.0));
+        key[i] = (cz << 40) | (cy << 20) | cx;
+    }
+    std::iota(order.begin(), order.end(), Index(0));
+    std::stable_sort(order.begin(), order.end(), [&](Index a, Index b) { return key[a] < key[b]; });
+    return order;
 }
 
 std::vector<std::pair<Index, Index>> all_pairs(const Particles& p, const Domain& dom, double skin) {

@@ -98,14 +98,19 @@ std::vector<ParamSpec> make_specs() {
     }
     b.real("simulation.dt_safety", "-", 0.01, 1.0,
            "Largest allowed dt as a fraction of the Rayleigh time of the smallest particle present.",
-           "0.3", [](Scene& s, const std::string&) -> double& { return s.dt_safety; }).lo_open = false;
+           "0.5", [](Scene& s, const std::string&) -> double& { return s.dt_safety; }).lo_open = false;
     {
         auto& s = b.add("simulation.allow_large_dt", ParamType::boolean, "-",
                         "Run even when dt exceeds dt_safety times the critical time step (a warning instead of a refusal).", "false");
         s.apply = [](Scene& sc, const std::string&, const ParamValue& v) { sc.allow_large_dt = std::get<bool>(v); };
     }
-    b.real("simulation.end_time", "s", 0, 1e4, "Simulated time at which the run ends.", "0.1",
-           [](Scene& s, const std::string&) -> double& { return s.end_time; });
+    {
+        auto& s = b.real("simulation.end_time", "s", 0, 1e4,
+                         "Simulated time at which the run ends. Hopper scenes run until the discharge ends unless this is set.", "0.1",
+                         [](Scene& s, const std::string&) -> double& { return s.end_time; });
+        auto inner = s.apply;
+        s.apply = [inner](Scene& sc, const std::string& n, const ParamValue& v) { inner(sc, n, v); sc.end_time_set = true; };
+    }
     {
         auto& s = b.add("simulation.threads", ParamType::integer, "-",
                         "Worker threads of the engine; 0 takes the number of hardware threads. Overridden by --threads.", "0");
@@ -222,6 +227,66 @@ std::vector<ParamSpec> make_specs() {
         f.wall_types = {"mesh"};
         f.apply = [](Scene& sc, const std::string& n, const ParamValue& v) { wall_slot(sc, n).file = std::get<std::string>(v); wall_slot(sc, n).given.insert("file"); };
     }
+    // --- hopper scenario -----------------------------------------------------------------
+    auto hreal = [&](const std::string& key, const std::string& unit, double lo, double hi, bool lo_open,
+                     const std::string& help, const std::string& def, std::function<double&(Scene&)> ref) {
+        auto& s = b.real(key, unit, lo, hi, help, def, [ref](Scene& sc, const std::string&) -> double& { return ref(sc); });
+        s.lo_open = lo_open;
+        auto inner = s.apply;
+        s.apply = [inner](Scene& sc, const std::string& n, const ParamValue& v) { inner(sc, n, v); sc.has_hopper = true; };
+    };
+    hreal("hopper.cylinder_diameter", "m", 0, 100, true, "Diameter of the cylindrical section (Table 2: 0.24).", "0.24",
+          [](Scene& s) -> double& { return s.hopper.cylinder_diameter; });
+    hreal("hopper.outlet_diameter", "m", 0, 100, true, "Outlet diameter D0 (Table 2: 0.06).", "0.06",
+          [](Scene& s) -> double& { return s.hopper.outlet_diameter; });
+    hreal("hopper.cone_angle", "deg", 0, 89, true,
+          "Half angle of the cone, measured from the vertical axis (Table 2: 60). The cone height follows: (D - D0)/2 / tan(angle) = 0.052 m for the seed.",
+          "60", [](Scene& s) -> double& { return s.hopper.cone_angle_deg; });
+    hreal("hopper.cylinder_top", "m", 0, 100, false, "Height of the cylinder's top above the outlet plane; 0 leaves room for the fill.", "0",
+          [](Scene& s) -> double& { return s.hopper.cylinder_top; });
+    hreal("psd.mean_diameter", "m", 0, 10, true, "Arithmetic number-mean diameter mu of the lognormal PSD (seed: 0.005).", "0.005",
+          [](Scene& s) -> double& { return s.psd.mean_diameter; });
+    hreal("psd.sigma_over_mu", "-", 0, 2, false, "PSD width sigma/mu by number (seed: 0, 0.1, 0.3, 0.5, 0.7); 0 is monodisperse.", "0.3",
+          [](Scene& s) -> double& { return s.psd.sigma_over_mu; });
+    hreal("psd.d_min", "m", 0, 10, false, "Lower truncation of the PSD; 0: 0.4 mu. The smallest particles set the time step.", "0",
+          [](Scene& s) -> double& { return s.psd.d_min; });
+    hreal("psd.d_max", "m", 0, 10, false, "Upper truncation of the PSD; 0: 4 mu (a size ratio of 10 with the default d_min).", "0",
+          [](Scene& s) -> double& { return s.psd.d_max; });
+    hreal("fill.bed_height", "m", 0, 100, false,
+          "Target settled bed height above the outlet plane (Table 2: 0.474), as an equivalent flat surface (docs/hopper.md); 0: fill to fill.count.",
+          "0.474", [](Scene& s) -> double& { return s.fill.bed_height; });
+    {
+        auto& c = b.add("fill.count", ParamType::integer, "-", "Number of particles, used when fill.bed_height = 0.", "0");
+        c.lo = 0; c.hi = 1e8;
+        c.apply = [](Scene& sc, const std::string&, const ParamValue& v) { sc.fill.count = std::get<long long>(v); sc.has_hopper = true; };
+        c.read = [](const Scene& sc, const std::string&) -> std::optional<ParamValue> { return sc.fill.count; };
+    }
+    hreal("fill.ke_threshold", "J", 0, 1, true, "The bed counts as settled when the mean kinetic energy per particle is below this.", "1e-8",
+          [](Scene& s) -> double& { return s.fill.ke_threshold; });
+    hreal("fill.max_time", "s", 0, 1e4, true, "Longest filling and settling time; the run goes on (with a note) if the bed has not settled by then.", "10",
+          [](Scene& s) -> double& { return s.fill.max_time; });
+    hreal("fill.packing_guess", "-", 0.1, 0.74, false, "Packing fraction assumed to size the first batch for a target bed height.", "0.6",
+          [](Scene& s) -> double& { return s.fill.packing_guess; });
+    hreal("fill.placement_packing", "-", 0.05, 0.35, false, "Packing fraction of the random sequential placement region above the outlet.", "0.3",
+          [](Scene& s) -> double& { return s.fill.placement_packing; });
+    hreal("discharge.open_delay", "s", 0, 1e4, false, "Time between the settled bed and the opening of the outlet.", "0",
+          [](Scene& s) -> double& { return s.discharge.open_delay; });
+    hreal("discharge.remove_below", "m", 0, 10, true, "Particles this far below the outlet plane are counted as discharged and removed.", "0.05",
+          [](Scene& s) -> double& { return s.discharge.remove_below; });
+    hreal("discharge.fit_from", "-", 0, 1, false, "Start of the rate fit window, as a fraction of the mass that leaves.", "0.2",
+          [](Scene& s) -> double& { return s.discharge.fit_from; });
+    hreal("discharge.fit_to", "-", 0, 1, false, "End of the rate fit window, as a fraction of the mass that leaves.", "0.8",
+          [](Scene& s) -> double& { return s.discharge.fit_to; });
+    hreal("discharge.stall_time", "s", 0, 1e4, true, "The discharge ends when no particle has left for this long (a jam or an empty hopper).", "1",
+          [](Scene& s) -> double& { return s.discharge.stall_time; });
+    hreal("discharge.max_time", "s", 0, 1e5, true, "Longest discharge.", "60",
+          [](Scene& s) -> double& { return s.discharge.max_time; });
+    hreal("discharge.sample_every", "s", 0, 10, true, "Interval of the discharged-mass time series.", "0.01",
+          [](Scene& s) -> double& { return s.discharge.sample_every; });
+    hreal("beverloo.c", "-", 0, 10, true, "Beverloo's discharge coefficient C (default 0.58).", "0.58",
+          [](Scene& s) -> double& { return s.discharge.beverloo_c; });
+    hreal("beverloo.k", "-", 0, 10, false, "Beverloo's empty-annulus coefficient k (default 1.5).", "1.5",
+          [](Scene& s) -> double& { return s.discharge.beverloo_k; });
     // --- explicit particles ------------------------------------------------------------
     b.vec("particles.#.position", "m", "Explicit particle: centre position.", "[0, 0, 0]",
           [](Scene& s, const std::string& i) -> Vec3& { return particle_slot(s, i).position; });

@@ -209,6 +209,22 @@ std::variant<Scene, SceneError> load_impl(const std::string& text, const std::st
         for (std::size_t i = 0; i < scene.particles.size(); ++i)
             if (scene.particles[i].material.empty())
                 return SceneError{"particles." + std::to_string(i) + " names no material, and the scene has several: add material = \"...\""};
+    if (scene.has_hopper) {
+        const auto& ps = scene.psd;
+        if (!(ps.lower() < ps.mean_diameter && ps.mean_diameter < ps.upper()) && ps.sigma_over_mu > 0)
+            return SceneError{"psd.d_min (" + std::to_string(ps.lower()) + " m) < psd.mean_diameter (" + std::to_string(ps.mean_diameter) +
+                              " m) < psd.d_max (" + std::to_string(ps.upper()) + " m) must hold"};
+        LogNormal ln;
+        std::string why;
+        if (ps.sigma_over_mu > 0 && !solve_truncated_lognormal(ps.mean_diameter, ps.sigma_over_mu, ps.lower(), ps.upper(), ln, why))
+            return SceneError{"psd.sigma_over_mu = " + std::to_string(ps.sigma_over_mu) + ": " + why + " (psd.d_min, psd.d_max)"};
+        if (!(scene.discharge.fit_from < scene.discharge.fit_to))
+            return SceneError{"discharge.fit_from must be smaller than discharge.fit_to"};
+        if (scene.fill.bed_height <= 0 && scene.fill.count <= 0)
+            return SceneError{"a hopper scene needs fill.bed_height > 0 or fill.count > 0"};
+        if (scene.hopper.outlet_diameter >= scene.hopper.cylinder_diameter)
+            return SceneError{"hopper.outlet_diameter must be smaller than hopper.cylinder_diameter"};
+    }
     for (int a = 0; a < 3; ++a)
         if (scene.model.domain.periodic[a] && !(scene.model.domain.hi[a] > scene.model.domain.lo[a]))
             return SceneError{"domain.hi must exceed domain.lo along every periodic axis"};
@@ -291,24 +307,40 @@ std::optional<SceneError> build_model(const Scene& scene, Model& model, Particle
         particles.add(ps.position, ps.velocity, ps.angular_velocity, ps.diameter,
                       model.materials[m].density, m, id++);
     }
-    // Time step: "auto" picks dt_safety times the Rayleigh time of the smallest particle.
-    if (!particles.radius.empty()) {
-        double rmin = *std::min_element(particles.radius.begin(), particles.radius.end());
-        double tr = 1e300;
-        for (const auto& m : model.materials)
-            tr = std::min(tr, rayleigh_time(rmin, m.density, m.youngs_modulus, m.poisson_ratio));
-        const double safe = scene.dt_safety * tr;
-        if (scene.dt_text == "auto") model.dt = safe;
-        else if (model.dt > safe && !scene.allow_large_dt) {
-            std::ostringstream o;
-            o << "simulation.dt = " << model.dt << " s is too large for the particles present: the smallest (diameter "
-              << 2 * rmin << " m) has a Rayleigh time of " << tr << " s, and dt may be at most simulation.dt_safety ("
-              << scene.dt_safety << ") times that, " << safe << " s. Fix: set simulation.dt = " << safe
-              << " (or \"auto\"), or simulation.allow_large_dt = true to run anyway.";
-            return SceneError{o.str()};
-        }
-    } else if (scene.dt_text == "auto") {
-        model.dt = 2e-5;
+    if (!particles.radius.empty() || scene.dt_text == "auto") {
+        TimeStepInfo info;
+        if (auto e = check_time_step(scene, model.materials, particles, info)) return e;
+        model.dt = info.dt;
+    }
+    return std::nullopt;
+}
+
+std::optional<SceneError> check_time_step(const Scene& scene, const std::vector<Material>& materials,
+                                          const Particles& particles, TimeStepInfo& info) {
+    info.dt = scene.model.dt;
+    if (particles.radius.empty()) {
+        if (scene.dt_text == "auto") info.dt = 2e-5;
+        return std::nullopt;
+    }
+    const double rmin = *std::min_element(particles.radius.begin(), particles.radius.end());
+    double tr = 1e300;
+    for (const auto& m : materials) tr = std::min(tr, rayleigh_time(rmin, m.density, m.youngs_modulus, m.poisson_ratio));
+    info.rayleigh = tr;
+    info.d_min = 2 * rmin;
+    info.safe = scene.dt_safety * tr;
+    if (scene.dt_text == "auto") {
+        info.dt = info.safe;
+        return std::nullopt;
+    }
+    if (info.dt > info.safe) {
+        std::ostringstream o;
+        o << "simulation.dt = " << info.dt << " s is too large for the particles present: the smallest (diameter "
+          << 2 * rmin << " m) has a Rayleigh time of " << tr << " s, and dt may be at most simulation.dt_safety ("
+          << scene.dt_safety << ") times that, " << info.safe << " s";
+        if (!scene.allow_large_dt)
+            return SceneError{o.str() + ". Fix: set simulation.dt = " + [&] { std::ostringstream q; q.precision(3); q << info.safe; return q.str(); }() +
+                              " (or \"auto\"), or simulation.allow_large_dt = true to run anyway."};
+        info.note = "warning: " + o.str() + "; running anyway because simulation.allow_large_dt = true (results near the stability limit)";
     }
     return std::nullopt;
 }

@@ -141,13 +141,25 @@ void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old,
                     if (c >= dom.hi[a]) c = dom.lo[a];
                 }
     }
+    std::vector<std::int64_t> composed;
+    const std::vector<std::int64_t>* map = &new_to_old;
+    if (model_.sort_threshold > 0 && N >= model_.sort_threshold) {
+        double mean_d = 0;
+        for (double r : p_.radius) mean_d += 2 * r;
+        mean_d /= double(N);
+        const auto order = spatial_order(p_, mean_d + skin_);
+        p_.permute(order);
+        composed.resize(N);
+        for (std::size_t k = 0; k < N; ++k) composed[k] = new_to_old.empty() ? std::int64_t(order[k]) : new_to_old[order[k]];
+        map = &composed;
+    }
     PairList fresh;
     build_pair_list(p_, dom, skin_, *pool_, fresh);
     WallList wfresh;
     build_wall_list(p_, model_.walls, skin_, *pool_, wfresh);
     if (parts_.tangential) {
-        transfer_history(pairs_, new_to_old, old_to_new, fresh);
-        transfer_history(wlist_, new_to_old, wfresh);
+        transfer_history(pairs_, *map, old_to_new, fresh);
+        transfer_history(wlist_, *map, wfresh);
     }
     pairs_ = std::move(fresh);
     wlist_ = std::move(wfresh);

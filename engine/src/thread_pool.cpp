@@ -1,16 +1,27 @@
 #include "hopper/thread_pool.h"
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#define HOPPER_PAUSE() _mm_pause()
+#else
+#define HOPPER_PAUSE() std::this_thread::yield()
+#endif
+
 namespace hopper {
+
+namespace {
+constexpr int kSpin = 4000;  // pause iterations before sleeping (tens of microseconds)
+}
 
 ThreadPool::ThreadPool(int threads) : n_(threads < 1 ? 1 : threads) {
     for (int t = 1; t < n_; ++t) threads_.emplace_back([this, t] { worker(t); });
 }
 
 ThreadPool::~ThreadPool() {
+    stop_.store(true);
+    generation_.fetch_add(1);
     {
         std::lock_guard<std::mutex> lk(m_);
-        stop_ = true;
-        ++generation_;
     }
     start_cv_.notify_all();
     for (auto& th : threads_) th.join();
@@ -18,34 +29,38 @@ ThreadPool::~ThreadPool() {
 
 void ThreadPool::run(const std::function<void(int)>& fn) {
     if (n_ == 1) { fn(0); return; }
-    {
-        std::lock_guard<std::mutex> lk(m_);
-        job_ = &fn;
-        pending_ = n_ - 1;
-        ++generation_;
+    job_ = &fn;  // published by the increment of generation_ below
+    pending_.store(n_ - 1);
+    generation_.fetch_add(1);
+    if (sleepers_.load() > 0) {
+        { std::lock_guard<std::mutex> lk(m_); }
+        start_cv_.notify_all();
     }
-    start_cv_.notify_all();
     fn(0);
-    std::unique_lock<std::mutex> lk(m_);
-    done_cv_.wait(lk, [this] { return pending_ == 0; });
-    job_ = nullptr;
+    for (int k = 0; k < kSpin && pending_.load(std::memory_order_acquire) != 0; ++k) HOPPER_PAUSE();
+    if (pending_.load(std::memory_order_acquire) != 0) {
+        std::unique_lock<std::mutex> lk(m_);
+        done_cv_.wait(lk, [this] { return pending_.load() == 0; });
+    }
 }
 
 void ThreadPool::worker(int tid) {
     std::size_t seen = 0;
     for (;;) {
-        const std::function<void(int)>* job;
-        {
+        int k = 0;
+        while (generation_.load(std::memory_order_acquire) == seen && k < kSpin) { HOPPER_PAUSE(); ++k; }
+        if (generation_.load() == seen) {
             std::unique_lock<std::mutex> lk(m_);
-            start_cv_.wait(lk, [&] { return generation_ != seen; });
-            seen = generation_;
-            if (stop_) return;
-            job = job_;
+            sleepers_.fetch_add(1);
+            start_cv_.wait(lk, [&] { return generation_.load() != seen; });
+            sleepers_.fetch_sub(1);
         }
-        (*job)(tid);
-        {
+        seen = generation_.load();
+        if (stop_.load()) return;
+        (*job_)(tid);
+        if (pending_.fetch_sub(1) == 1) {
             std::lock_guard<std::mutex> lk(m_);
-            if (--pending_ == 0) done_cv_.notify_one();
+            done_cv_.notify_one();
         }
     }
 }

@@ -33,6 +33,7 @@ struct PairConstants {
     double damp = 0;       ///< 2 sqrt(5/6) beta (unit: -)
     double mu_s = 0;       ///< static friction coefficient
     double mu_r = 0;       ///< rolling friction coefficient
+    double t_over_n = 0;   ///< sqrt(S_t / S_n) = sqrt(4 G* / Y*): tangential damping from the normal one
 };
 
 /// 1/Y* = (1-v_i^2)/Y_i + (1-v_j^2)/Y_j.
@@ -61,6 +62,7 @@ inline PairConstants make_pair_constants(const Material& a, const Material& b,
     c.damp = 2.0 * std::sqrt(5.0 / 6.0) * c.beta;
     c.mu_s = in.friction;
     c.mu_r = in.rolling_friction;
+    c.t_over_n = std::sqrt(4.0 * c.g_star / c.y_star);
     return c;
 }
 
@@ -92,7 +94,7 @@ struct ContactResult {
 /// wi, wj angular velocities; xi the tangential spring history (updated in place).
 /// ri, rj are the radii used by the rolling torque (rj = 0 for a wall).
 template <bool Tangential, bool Rolling, bool ClampNormal>
-inline ContactResult hertz_mindlin(const PairConstants& pc, const ContactGeometry& g,
+[[gnu::always_inline]] inline ContactResult hertz_mindlin(const PairConstants& pc, const ContactGeometry& g,
                                    double r_eff, double m_eff, const Vec3& vrel, const Vec3& wi,
                                    const Vec3& wj, double ri, double rj, double Ii, double Ij,
                                    Vec3* xi, double dt) {
@@ -102,7 +104,8 @@ inline ContactResult hertz_mindlin(const PairConstants& pc, const ContactGeometr
     const double fn_el = (4.0 / 3.0) * pc.y_star * sqrt_rd * g.delta;
     const double sn = 2.0 * pc.y_star * sqrt_rd;
     const double vn = vrel.dot(g.n);  // > 0 approaching
-    double fn = fn_el + pc.damp * std::sqrt(sn * m_eff) * vn;
+    const double gn = pc.damp * std::sqrt(sn * m_eff);  // normal damping coefficient (unit: kg/s)
+    double fn = fn_el + gn * vn;
     if constexpr (ClampNormal) fn = fn > 0 ? fn : 0.0;
     out.fn = fn;
     out.force = -fn * g.n;
@@ -124,7 +127,7 @@ inline ContactResult hertz_mindlin(const PairConstants& pc, const ContactGeometr
         }
         s += vt * dt;
         const double st = 8.0 * pc.g_star * sqrt_rd;
-        const double gt = pc.damp * std::sqrt(st * m_eff);
+        const double gt = gn * pc.t_over_n;  // 2 sqrt(5/6) beta sqrt(S_t m*), without another sqrt
         Vec3 ft = -st * s - gt * vt;
         const double ft2 = ft.squaredNorm();
         const double limit = pc.mu_s * fn_abs;

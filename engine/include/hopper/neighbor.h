@@ -71,6 +71,10 @@ void transfer_history(const PairList& old, const std::vector<std::int64_t>& new_
 void transfer_history(const WallList& old, const std::vector<std::int64_t>& new_to_old,
                       WallList& fresh);
 
+/// A permutation that orders particles by grid cell (z, then y, then x) for memory locality:
+/// new index k holds old particle order[k]. Deterministic; ties keep the old order.
+std::vector<Index> spatial_order(const Particles& p, double cell);
+
 /// Reference all-pairs search (for tests): every pair with distance < r_i + r_j + skin,
 /// as (min index, max index), sorted.
 std::vector<std::pair<Index, Index>> all_pairs(const Particles& p, const Domain& dom, double skin);

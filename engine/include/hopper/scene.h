@@ -2,6 +2,7 @@
 // Scene turned into a Model and Particles.
 #pragma once
 
+#include "hopper/hopper.h"
 #include "hopper/params.h"
 #include "hopper/simulation.h"
 
@@ -47,16 +48,22 @@ struct Scene {
     std::string description;
     Model model;
     std::string dt_text = "2e-05";    ///< as given ("auto" or a number)
-    double dt_safety = 0.3;           ///< largest allowed dt / critical dt
+    double dt_safety = 0.5;           ///< largest allowed dt / critical dt
     bool allow_large_dt = false;
     double end_time = 0.1;            ///< (unit: s)
+    bool end_time_set = false;        ///< end_time given in the file or by --set
     long long seed = 1;
     double output_every = 1e-3;       ///< time-series interval (unit: s)
     std::map<std::string, Material> materials;  ///< by name (sorted: material index order)
     std::vector<std::string> material_order;
     std::map<std::string, WallSpec> walls;
     std::vector<ParticleSpec> particles;
-    std::map<std::string, std::string> extra;   ///< free keys of later modules (none yet)
+    // The hopper scenario (present when the file has a [hopper] table).
+    bool has_hopper = false;
+    HopperSpec hopper;
+    PsdSpec psd;
+    FillSpec fill;
+    DischargeSpec discharge;
 };
 
 /// A load error: one clear message (key, line, value, allowed range, fix).
@@ -75,5 +82,18 @@ std::variant<Scene, SceneError> load_scene_text(const std::string& text, const s
 /// Builds the model and the explicit particles. Returns an error message for inconsistent
 /// scenes (unknown material name, bad STL file, ...).
 std::optional<SceneError> build_model(const Scene& scene, Model& model, Particles& particles);
+
+/// The time step check: the Rayleigh time of the smallest particle present, dt_safety times it,
+/// "auto" resolved. Returns an error for a dt above that (unless allow_large_dt), and puts a
+/// warning in `note` when allow_large_dt lets it pass.
+struct TimeStepInfo {
+    double dt = 0;            ///< the dt in use (unit: s)
+    double rayleigh = 0;      ///< Rayleigh time of the smallest particle (unit: s)
+    double safe = 0;          ///< dt_safety * rayleigh (unit: s)
+    double d_min = 0;         ///< smallest diameter present (unit: m)
+    std::string note;
+};
+std::optional<SceneError> check_time_step(const Scene& scene, const std::vector<Material>& materials,
+                                          const Particles& particles, TimeStepInfo& info);
 
 }  // namespace hopper

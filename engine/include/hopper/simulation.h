@@ -35,6 +35,9 @@ struct Model {
     bool clamp_normal_force = false;  ///< clamp the normal force at zero (see docs/contact-model.md)
     bool record_forces = false;       ///< keep Particles::force_sum
     int threads = 1;
+    /// Reorder particles by grid cell on every rebuild (memory locality) once there are at least
+    /// this many; 0 never. Particle indices then change at rebuilds: use Particles::id.
+    std::size_t sort_threshold = 4096;
 };
 
 /// Energies of the current state (unit: J).
@@ -88,6 +91,7 @@ public:
     /// Live parameter changes (between steps): recomputes the pair constants.
     void set_interactions(const Interaction& pp, const Interaction& pw);
     void set_gravity(const Vec3& g) { model_.gravity = g; }
+    void set_dt(double dt) { model_.dt = dt; }
     void set_force_recording(bool on);
     /// Forces a neighbour rebuild before the next force pass.
     void invalidate_lists() { need_rebuild_ = true; }

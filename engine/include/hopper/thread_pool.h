@@ -3,6 +3,7 @@
 // for a given thread count. Nothing caps the count at the core count of this machine.
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <cstddef>
 #include <functional>
@@ -48,12 +49,15 @@ private:
     void worker(int tid);
     int n_;
     std::vector<std::thread> threads_;
+    // Workers spin briefly on generation_ before they sleep on start_cv_: a step has several
+    // parallel loops back to back, and a wake-up through the kernel costs tens of microseconds.
     std::mutex m_;
     std::condition_variable start_cv_, done_cv_;
     const std::function<void(int)>* job_ = nullptr;
-    std::size_t generation_ = 0;
-    int pending_ = 0;
-    bool stop_ = false;
+    std::atomic<std::size_t> generation_{0};
+    std::atomic<int> pending_{0};
+    std::atomic<int> sleepers_{0};
+    std::atomic<bool> stop_{false};
 };
 
 }  // namespace hopper

@@ -1,0 +1,143 @@
+// The hopper scenario of the seed: a conical hopper below a cylinder, filled with a PSD by
+// random sequential placement in batches, settled, then discharged through its outlet, with
+// the discharge rate fitted and compared with Beverloo's correlation.
+#pragma once
+
+#include "hopper/psd.h"
+#include "hopper/simulation.h"
+
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+namespace hopper {
+
+/// Geometry: the outlet plane is z = 0, the axis is z.
+struct HopperSpec {
+    double cylinder_diameter = 0.24;  ///< (unit: m)
+    double outlet_diameter = 0.06;    ///< D0 (unit: m)
+    double cone_angle_deg = 60;       ///< half angle of the cone, from the vertical axis (unit: deg)
+    double cylinder_top = 0;          ///< height of the cylinder's top (unit: m); 0: room for the fill
+    double cone_height() const;       ///< (R - r0) / tan(angle) (unit: m)
+};
+
+struct FillSpec {
+    double bed_height = 0.474;     ///< target bed height above the outlet plane (unit: m); 0: use count
+    long long count = 0;           ///< target particle count (used when bed_height = 0)
+    double ke_threshold = 1e-8;    ///< settled when the mean kinetic energy per particle is below (unit: J)
+    double max_time = 10;          ///< give up settling after this much simulated time (unit: s)
+    double packing_guess = 0.6;    ///< packing fraction assumed to size the first batch (unit: -)
+    double placement_packing = 0.3;///< packing of the random placement region (unit: -)
+};
+
+struct DischargeSpec {
+    double open_delay = 0;       ///< time between the settled bed and opening the gate (unit: s)
+    double remove_below = 0.05;  ///< particles this far below the outlet plane are counted and removed (unit: m)
+    double fit_from = 0.2;       ///< fit window start, fraction of the mass that leaves (unit: -)
+    double fit_to = 0.8;         ///< fit window end (unit: -)
+    double stall_time = 1.0;     ///< the discharge ends when nothing leaves for this long (unit: s)
+    double max_time = 60;        ///< longest discharge (unit: s)
+    double beverloo_c = 0.58;    ///< Beverloo's C (unit: -)
+    double beverloo_k = 1.5;     ///< Beverloo's k (unit: -)
+    double sample_every = 0.01;  ///< interval of the discharge time series (unit: s)
+};
+
+struct DischargeSample {
+    double t = 0;          ///< time since the outlet opened (unit: s)
+    double mass = 0;       ///< discharged mass (unit: kg)
+    std::size_t count = 0; ///< discharged particles
+    std::size_t remaining = 0;
+    double kinetic = 0;    ///< kinetic energy of the particles in the hopper (unit: J)
+};
+
+struct BeverlooPrediction {
+    std::string diameter_kind;  ///< "number_mean", "mass_median", "sauter_d32"
+    double d = 0;               ///< (unit: m)
+    double rate = 0;            ///< (unit: kg/s)
+    double error_percent = 0;   ///< (predicted - simulated) / simulated * 100
+};
+
+struct HopperResults {
+    double discharge_rate = 0;       ///< least-squares slope (unit: kg/s)
+    double r2 = 0;
+    double fit_t0 = 0, fit_t1 = 0;   ///< fit window in time since opening (unit: s)
+    double mass_discharged = 0;      ///< (unit: kg)
+    std::size_t count_discharged = 0;
+    std::size_t particles_remaining = 0;
+    std::size_t particles_lost = 0;  ///< left the domain other than through the outlet
+    double discharge_time = 0;       ///< time from opening to the end of flow (unit: s)
+    double bulk_density = 0;         ///< of the settled bed (unit: kg/m^3)
+    double packing_fraction = 0;
+    double bed_height = 0;           ///< settled bed, equivalent flat surface (unit: m)
+    std::size_t particles_filled = 0;
+    double fill_time = 0;            ///< simulated time of filling and settling (unit: s)
+    std::vector<BeverlooPrediction> beverloo;
+};
+
+/// Walls of the hopper: cone (z from 0 to the cone height), cylinder above, gate at z = 0.
+std::vector<Wall> hopper_walls(const HopperSpec& spec, double top);
+
+/// Least-squares line through (t, m); returns slope, and r2.
+void fit_line(const std::vector<double>& t, const std::vector<double>& m, double& slope, double& intercept,
+              double& r2);
+
+/// Beverloo: W = C rho_b sqrt(g) (D0 - k d)^2.5 (0 when D0 <= k d).
+double beverloo_rate(double c, double k, double rho_b, double g, double d0, double d);
+
+class HopperRun {
+public:
+    enum class Phase { filling, discharging, done };
+
+    /// base: the materials, interactions, dt and threads of the scene (its walls are kept too).
+    HopperRun(const Model& base, const HopperSpec& hopper, const PsdSpec& psd, const FillSpec& fill,
+              const DischargeSpec& discharge, std::uint64_t seed);
+
+    /// One step and the phase logic around it.
+    StepStatus advance();
+
+    Phase phase() const { return phase_; }
+    const char* phase_name() const;
+    Simulation& sim() { return *sim_; }
+    const Simulation& sim() const { return *sim_; }
+    const std::vector<DischargeSample>& series() const { return series_; }
+    const PsdStats& psd_stats_filled() const { return psd_filled_; }
+    /// Results so far (fit over what has left).
+    HopperResults results() const;
+    double time_since_open() const { return opened_ ? sim_->time() - open_time_ : 0.0; }
+    /// Opens the outlet now (the GUI's command); normally it opens after settling.
+    void open_outlet();
+    std::string log() const { return log_; }
+
+private:
+    bool settled() const;
+    double measure_bed(double& packing) const;
+    void remove_out();
+    void sample();
+
+    HopperSpec hopper_;
+    PsdSpec psd_;
+    FillSpec fill_;
+    DischargeSpec dis_;
+    std::mt19937_64 rng_;
+    std::unique_ptr<Simulation> sim_;
+    Phase phase_ = Phase::filling;
+    double top_ = 0;
+    double density_ = 0;
+    std::uint32_t next_id_ = 0;
+    bool cut_done_ = false;
+    bool opened_ = false;
+    double open_time_ = 0;
+    double settled_time_ = -1;
+    double last_discharge_time_ = 0;
+    double next_sample_ = 0;
+    double mass_out_ = 0;
+    std::size_t count_out_ = 0, lost_ = 0;
+    int batches_ = 0;
+    HopperResults settled_;
+    PsdStats psd_filled_;
+    std::vector<DischargeSample> series_;
+    std::string log_;
+};
+
+}  // namespace hopper

@@ -1,0 +1,356 @@
+#include "hopper/hopper.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <numeric>
+#include <sstream>
+#include <unordered_map>
+
+namespace hopper {
+
+namespace {
+double deg2rad(double d) { return d * kPi / 180.0; }
+double sphere_volume(double d) { return kPi / 6.0 * d * d * d; }
+}  // namespace
+
+double HopperSpec::cone_height() const {
+    return (0.5 * cylinder_diameter - 0.5 * outlet_diameter) / std::tan(deg2rad(cone_angle_deg));
+}
+
+std::vector<Wall> hopper_walls(const HopperSpec& spec, double top) {
+    const double R = 0.5 * spec.cylinder_diameter, r0 = 0.5 * spec.outlet_diameter, hc = spec.cone_height();
+    std::vector<Wall> walls(3);
+    walls[0].kind = Wall::Kind::axi;
+    walls[0].name = "hopper_cone";
+    walls[0].type = "cone";
+    walls[0].axi = {Vec3::Zero(), Vec3::UnitZ(), r0, 0.0, R, hc};
+    walls[1].kind = Wall::Kind::axi;
+    walls[1].name = "hopper_cylinder";
+    walls[1].type = "cylinder";
+    walls[1].axi = {Vec3::Zero(), Vec3::UnitZ(), R, hc, R, top};
+    walls[2].kind = Wall::Kind::axi;
+    walls[2].name = "hopper_gate";
+    walls[2].type = "gate";
+    walls[2].axi = {Vec3::Zero(), Vec3::UnitZ(), 0.0, 0.0, r0, 0.0};
+    walls[2].is_gate = true;
+    return walls;
+}
+
+void fit_line(const std::vector<double>& t, const std::vector<double>& m, double& slope, double& intercept,
+              double& r2) {
+    const double n = double(t.size());
+    slope = intercept = r2 = 0;
+    if (t.size() < 2) return;
+    const double mt = std::accumulate(t.begin(), t.end(), 0.0) / n;
+    const double mm = std::accumulate(m.begin(), m.end(), 0.0) / n;
+    double stt = 0, stm = 0, smm = 0;
+    for (std::size_t i = 0; i < t.size(); ++i) {
+        stt += (t[i] - mt) * (t[i] - mt);
+        stm += (t[i] - mt) * (m[i] - mm);
+        smm += (m[i] - mm) * (m[i] - mm);
+    }
+    if (stt <= 0) return;
+    slope = stm / stt;
+    intercept = mm - slope * mt;
+    r2 = smm > 0 ? stm * stm / (stt * smm) : 1.0;
+}
+
+double beverloo_rate(double c, double k, double rho_b, double g, double d0, double d) {
+    const double a = d0 - k * d;
+    return a > 0 ? c * rho_b * std::sqrt(g) * std::pow(a, 2.5) : 0.0;
+}
+
+HopperRun::HopperRun(const Model& base, const HopperSpec& hopper, const PsdSpec& psd, const FillSpec& fill,
+                     const DischargeSpec& discharge, std::uint64_t seed)
+    : hopper_(hopper), psd_(psd), fill_(fill), dis_(discharge), rng_(seed) {
+    Model model = base;
+    density_ = model.materials.empty() ? 2460.0 : model.materials[0].density;
+    const double R = 0.5 * hopper_.cylinder_diameter, hc = hopper_.cone_height();
+    // Room for the loose placement of the first batch: its solid volume at placement_packing.
+    const double target_h = fill_.bed_height > 0 ? fill_.bed_height : 0.0;
+    double solid;
+    if (target_h > 0) {
+        const double r0 = 0.5 * hopper_.outlet_diameter;
+        const double v_cone = kPi / 3.0 * hc * (R * R + R * r0 + r0 * r0);
+        const double v_bed = target_h > hc ? v_cone + kPi * R * R * (target_h - hc) : v_cone * std::pow(target_h / hc, 3);
+        solid = fill_.packing_guess * v_bed * 1.04;  // 4 % more, trimmed to the target later
+    } else {
+        solid = double(fill_.count) * sphere_volume(psd_.mean_diameter) * (1 + 3 * psd_.sigma_over_mu * psd_.sigma_over_mu);
+    }
+    const double region = solid / fill_.placement_packing / (kPi * R * R);
+    // First batch: by volume for a bed height, by count otherwise.
+    std::vector<double> d;
+    if (target_h > 0) {
+        double acc = 0;
+        while (acc < solid) {
+            auto more = sample_psd(psd_, 1024, rng_);
+            for (double x : more) { if (acc >= solid) break; d.push_back(x); acc += sphere_volume(x); }
+        }
+    } else {
+        d = sample_psd(psd_, std::size_t(fill_.count), rng_);
+    }
+    std::sort(d.begin(), d.end(), std::greater<>());
+    // Random sequential placement of the whole batch, largest first, from just above the outlet.
+    const double gap = 0.02 * psd_.mean_diameter;
+    const double dmax = d.front();
+    Particles P;
+    P.reserve(d.size());
+    const double cell = dmax + gap;
+    std::unordered_map<std::int64_t, std::vector<Index>> grid;
+    auto key = [&](int x, int y, int z) { return (std::int64_t(x + 512) << 42) | (std::int64_t(y + 512) << 21) | std::int64_t(z + 8); };
+    auto cidx = [&](double v) { return int(std::floor(v / cell)); };
+    std::uniform_real_distribution<double> u(0, 1);
+    const double tan_a = std::tan(deg2rad(hopper_.cone_angle_deg)), cos_a = std::cos(deg2rad(hopper_.cone_angle_deg));
+    const double r0 = 0.5 * hopper_.outlet_diameter;
+    double z_lo = 0.0, z_hi = std::max(region + hc, 4 * dmax);
+    // Exact clearance from the walls (the cone near its junction with the cylinder is closer
+    // than the radial bound suggests).
+    const auto check_walls = hopper_walls(hopper_, 1e3);
+    for (double di : d) {
+        const double ri = 0.5 * di;
+        for (int attempt = 0;; ++attempt) {
+            if (attempt > 0 && attempt % 200 == 0) z_hi += 2 * dmax;  // grow the region when crowded
+            const double z = z_lo + ri + u(rng_) * std::max(0.0, z_hi - z_lo - 2 * ri);
+            double rho_max = z >= hc ? R - ri - gap : (r0 + z * tan_a) - (ri + gap) / cos_a;
+            // keep clear of the top of the cone where the two walls meet
+            if (z < hc) rho_max = std::min(rho_max, R - ri - gap);
+            if (rho_max <= 0) continue;
+            const double rr = rho_max * std::sqrt(u(rng_)), ph = 2 * kPi * u(rng_);
+            const Vec3 x(rr * std::cos(ph), rr * std::sin(ph), z);
+            const int cx = cidx(x.x()), cy = cidx(x.y()), cz = cidx(x.z());
+            bool ok = true;
+            for (const auto& w : check_walls)
+                if (w.closest(x).dist2 < (ri + gap) * (ri + gap)) ok = false;
+            for (int dz = -1; dz <= 1 && ok; ++dz)
+                for (int dy = -1; dy <= 1 && ok; ++dy)
+                    for (int dx = -1; dx <= 1 && ok; ++dx) {
+                        auto it = grid.find(key(cx + dx, cy + dy, cz + dz));
+                        if (it == grid.end()) continue;
+                        for (Index j : it->second) {
+                            const double lim = ri + P.radius[j] + gap;
+                            if ((P.x[j] - x).squaredNorm() < lim * lim) { ok = false; break; }
+                        }
+                    }
+            if (!ok) continue;
+            grid[key(cx, cy, cz)].push_back(Index(P.size()));
+            P.add(x, Vec3::Zero(), Vec3::Zero(), di, density_, 0, next_id_++);
+            break;
+        }
+    }
+    // The cylinder reaches well above the placement region (particles bounce on landing).
+    top_ = hopper_.cylinder_top > 0 ? hopper_.cylinder_top : std::max(1.2 * z_hi, 1.3 * target_h) + 0.05;
+    auto walls = hopper_walls(hopper_, top_);
+    model.walls.insert(model.walls.begin(), walls.begin(), walls.end());
+    sim_ = std::make_unique<Simulation>(std::move(model), std::move(P));
+    ++batches_;
+    std::ostringstream o;
+    o << "fill: batch " << batches_ << " of " << d.size() << " particles placed in z = [0, " << z_hi << "] m\n";
+    log_ += o.str();
+}
+
+const char* HopperRun::phase_name() const {
+    switch (phase_) {
+        case Phase::filling: return "filling";
+        case Phase::discharging: return "discharging";
+        case Phase::done: return "done";
+    }
+    return "?";
+}
+
+bool HopperRun::settled() const {
+    const auto& p = sim_->particles();
+    if (p.size() == 0) return true;
+    double ke = 0;
+    for (std::size_t i = 0; i < p.size(); ++i)
+        ke += 0.5 * p.mass[i] * p.v[i].squaredNorm() + 0.5 * p.inertia[i] * p.w[i].squaredNorm();
+    return ke / double(p.size()) < fill_.ke_threshold;
+}
+
+// Equivalent flat-surface bed height: the height of a flat top that holds the bed's solid volume
+// at its interior packing fraction (measured between the cone top and three mean diameters
+// below the highest particle tops).
+double HopperRun::measure_bed(double& packing) const {
+    const auto& p = sim_->particles();
+    const double R = 0.5 * hopper_.cylinder_diameter, r0 = 0.5 * hopper_.outlet_diameter, hc = hopper_.cone_height();
+    double vsolid = 0, dmean = 0;
+    std::vector<double> tops;
+    for (std::size_t i = 0; i < p.size(); ++i) {
+        if (p.x[i].z() < 0) continue;
+        vsolid += sphere_volume(2 * p.radius[i]);
+        dmean += 2 * p.radius[i];
+        tops.push_back(p.x[i].z() + p.radius[i]);
+    }
+    if (tops.empty()) { packing = 0; return 0; }
+    dmean /= double(tops.size());
+    std::sort(tops.begin(), tops.end());
+    const double ztop = tops[std::size_t(0.99 * double(tops.size() - 1))];
+    const double v_cone = kPi / 3.0 * hc * (R * R + R * r0 + r0 * r0);
+    double z0 = hc, z1 = ztop - 3 * dmean;
+    if (z1 - z0 > 4 * dmean) {
+        double v = 0;
+        for (std::size_t i = 0; i < p.size(); ++i)
+            if (p.x[i].z() >= z0 && p.x[i].z() < z1) v += sphere_volume(2 * p.radius[i]);
+        packing = v / (kPi * R * R * (z1 - z0));
+    } else {
+        // A shallow bed: the whole bed up to its top.
+        const double vol = ztop > hc ? v_cone + kPi * R * R * (ztop - hc) : v_cone * std::pow(ztop / hc, 3);
+        packing = vsolid / vol;
+    }
+    const double vbed = vsolid / packing;
+    if (vbed <= v_cone) return hc * std::cbrt(vbed / v_cone);
+    return hc + (vbed - v_cone) / (kPi * R * R);
+}
+
+void HopperRun::open_outlet() {
+    if (opened_) return;
+    sim_->open_gate();
+    opened_ = true;
+    open_time_ = sim_->time();
+    next_sample_ = 0;
+    last_discharge_time_ = 0;
+    phase_ = Phase::discharging;
+    sample();
+}
+
+void HopperRun::sample() {
+    DischargeSample s;
+    s.t = time_since_open();
+    s.mass = mass_out_;
+    s.count = count_out_;
+    s.remaining = sim_->particles().size();
+    s.kinetic = sim_->energies().kinetic();
+    series_.push_back(s);
+}
+
+void HopperRun::remove_out() {
+    const auto& p = sim_->particles();
+    const double R = 0.5 * hopper_.cylinder_diameter, r0 = 0.5 * hopper_.outlet_diameter, hc = hopper_.cone_height();
+    const double tan_a = std::tan(deg2rad(hopper_.cone_angle_deg));
+    std::vector<char> keep(p.size(), 1);
+    bool any = false;
+    auto lost = [&](std::size_t i) {
+        ++lost_;
+        std::ostringstream o;
+        o << "lost: particle " << p.id[i] << " (d = " << 2 * p.radius[i] << " m) left the domain at t = " << sim_->time()
+          << " s, x = (" << p.x[i].x() << ", " << p.x[i].y() << ", " << p.x[i].z() << ") m, v = (" << p.v[i].x() << ", "
+          << p.v[i].y() << ", " << p.v[i].z() << ") m/s\n";
+        log_ += o.str();
+    };
+    for (std::size_t i = 0; i < p.size(); ++i) {
+        const Vec3& x = p.x[i];
+        const double rho = std::hypot(x.x(), x.y());
+        if (x.z() < -dis_.remove_below) {
+            // Below the outlet plane a particle can only have come through the outlet.
+            keep[i] = 0;
+            any = true;
+            mass_out_ += p.mass[i];
+            ++count_out_;
+        } else if (x.z() >= 0) {
+            // Outside the hopper's wall by more than a radius (tunnelled), or above its top.
+            const double rw = x.z() < hc ? r0 + x.z() * tan_a : R;
+            if (rho > rw + p.radius[i] || x.z() > top_ + 0.5) {
+                keep[i] = 0;
+                any = true;
+                lost(i);
+            }
+        }
+    }
+    if (any) {
+        sim_->remove_particles(keep);
+        last_discharge_time_ = time_since_open();
+    }
+}
+
+StepStatus HopperRun::advance() {
+    if (phase_ == Phase::done) return StepStatus::ok;
+    const StepStatus st = sim_->step();
+    if (st != StepStatus::ok) return st;
+    const std::uint64_t n = sim_->steps();
+    const std::uint64_t check = std::max<std::uint64_t>(1, std::uint64_t(0.005 / sim_->model().dt));
+    if (phase_ == Phase::filling) {
+        if (settled_time_ < 0 && n % check == 0 && sim_->time() > 0.05) {
+            const bool calm = settled() || sim_->time() > fill_.max_time;
+            if (calm) {
+                double phi = 0;
+                const double h = measure_bed(phi);
+                const double dm = psd_.mean_diameter;
+                std::ostringstream o;
+                if (fill_.bed_height > 0 && !cut_done_ && h > fill_.bed_height + 0.5 * dm) {
+                    // Trim the bed to the target: remove particles centred above it.
+                    const auto& p = sim_->particles();
+                    std::vector<char> keep(p.size(), 1);
+                    std::size_t cut = 0;
+                    for (std::size_t i = 0; i < p.size(); ++i)
+                        if (p.x[i].z() > fill_.bed_height) { keep[i] = 0; ++cut; }
+                    sim_->remove_particles(keep);
+                    cut_done_ = true;
+                    o << "fill: t = " << sim_->time() << " s: bed " << h << " m, removed " << cut
+                      << " particles above " << fill_.bed_height << " m\n";
+                } else {
+                    settled_time_ = sim_->time();
+                    settled_.bed_height = h;
+                    settled_.packing_fraction = phi;
+                    settled_.bulk_density = phi * density_;
+                    settled_.particles_filled = sim_->particles().size();
+                    settled_.fill_time = sim_->time();
+                    psd_filled_ = psd_stats([&] {
+                        std::vector<double> d;
+                        for (double r : sim_->particles().radius) d.push_back(2 * r);
+                        return d;
+                    }());
+                    o << "fill: t = " << sim_->time() << " s: settled, " << sim_->particles().size()
+                      << " particles, bed height " << h << " m, packing fraction " << phi
+                      << (sim_->time() > fill_.max_time ? " (fill.max_time reached before the kinetic energy fell below fill.ke_threshold)" : "")
+                      << "\n";
+                }
+                log_ += o.str();
+            }
+        }
+        if (settled_time_ >= 0 && sim_->time() >= settled_time_ + dis_.open_delay) open_outlet();
+        return StepStatus::ok;
+    }
+    // Discharging.
+    if (n % 50 == 0) remove_out();
+    if (time_since_open() >= next_sample_) {
+        sample();
+        next_sample_ += dis_.sample_every;
+    }
+    if (sim_->particles().size() == 0 || time_since_open() - last_discharge_time_ > dis_.stall_time ||
+        time_since_open() > dis_.max_time) {
+        remove_out();
+        sample();
+        phase_ = Phase::done;
+    }
+    return StepStatus::ok;
+}
+
+HopperResults HopperRun::results() const {
+    HopperResults r = settled_;
+    r.mass_discharged = mass_out_;
+    r.count_discharged = count_out_;
+    r.particles_remaining = sim_->particles().size();
+    r.particles_lost = lost_;
+    r.discharge_time = last_discharge_time_;
+    // Fit over the samples between fit_from and fit_to of the mass that left.
+    std::vector<double> t, m;
+    const double total = mass_out_;
+    for (const auto& s : series_)
+        if (s.mass >= dis_.fit_from * total && s.mass <= dis_.fit_to * total) { t.push_back(s.t); m.push_back(s.mass); }
+    double b = 0;
+    fit_line(t, m, r.discharge_rate, b, r.r2);
+    if (!t.empty()) { r.fit_t0 = t.front(); r.fit_t1 = t.back(); }
+    const double g = sim_->model().gravity.norm();
+    const auto& ps = psd_filled_;
+    for (auto [kind, d] : {std::pair<const char*, double>{"number_mean", ps.mean}, {"mass_median", ps.d50_m}, {"sauter_d32", ps.d32}}) {
+        BeverlooPrediction bp;
+        bp.diameter_kind = kind;
+        bp.d = d;
+        bp.rate = beverloo_rate(dis_.beverloo_c, dis_.beverloo_k, r.bulk_density, g, hopper_.outlet_diameter, d);
+        bp.error_percent = r.discharge_rate > 0 ? (bp.rate - r.discharge_rate) / r.discharge_rate * 100 : 0;
+        r.beverloo.push_back(bp);
+    }
+    return r;
+}
+
+}  // namespace hopper

@@ -1,0 +1,106 @@
+// The hopper scenario on ci-small.toml: fill without overlaps, a settled bed, a discharge in
+// which every particle is accounted for, and a steady rate.
+#include "hopper/hopper.h"
+#include "hopper/scene.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace hopper;
+
+namespace {
+
+struct Loaded {
+    Scene scene;
+    Model model;
+};
+
+Loaded load_ci_small(const std::vector<std::string>& sets = {}) {
+    auto r = load_scene(std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/ci-small.toml", sets);
+    EXPECT_TRUE(std::holds_alternative<Scene>(r));
+    Loaded l{std::get<Scene>(r), {}};
+    Particles none;
+    EXPECT_FALSE(build_model(l.scene, l.model, none).has_value());
+    l.model.threads = 2;
+    return l;
+}
+
+std::unique_ptr<HopperRun> make_run(Loaded& l) {
+    auto run = std::make_unique<HopperRun>(l.model, l.scene.hopper, l.scene.psd, l.scene.fill, l.scene.discharge,
+                                           std::uint64_t(l.scene.seed));
+    TimeStepInfo info;
+    EXPECT_FALSE(check_time_step(l.scene, l.model.materials, run->sim().particles(), info).has_value());
+    run->sim().set_dt(info.dt);
+    return run;
+}
+
+}  // namespace
+
+TEST(Hopper, GeometryOfTheSeed) {
+    HopperSpec h;  // Table 2 defaults
+    EXPECT_NEAR(h.cone_height(), 0.052, 5e-4);  // (0.12 - 0.03) / tan(60 deg) = 0.05196 m
+    const auto walls = hopper_walls(h, 0.6);
+    ASSERT_EQ(walls.size(), 3u);
+    // A point on the cone's inner surface half-way up is at distance 0 from it.
+    const double z = 0.026, r = 0.03 + z * std::tan(60 * kPi / 180);
+    EXPECT_NEAR(walls[0].closest(Vec3(r, 0, z)).dist2, 0.0, 1e-20);
+    EXPECT_TRUE(walls[2].is_gate);
+}
+
+TEST(Hopper, BeverlooAndFit) {
+    // W = C rho_b sqrt(g) (D0 - k d)^2.5.
+    EXPECT_NEAR(beverloo_rate(0.58, 1.5, 1500, 9.81, 0.06, 0.005), 0.58 * 1500 * std::sqrt(9.81) * std::pow(0.0525, 2.5), 1e-12);
+    EXPECT_EQ(beverloo_rate(0.58, 1.5, 1500, 9.81, 0.006, 0.005), 0.0);
+    double a, b, r2;
+    fit_line({0, 1, 2, 3}, {1, 3, 5, 7}, a, b, r2);
+    EXPECT_DOUBLE_EQ(a, 2);
+    EXPECT_DOUBLE_EQ(b, 1);
+    EXPECT_DOUBLE_EQ(r2, 1);
+}
+
+TEST(Hopper, FillDischargeAndAccounting) {
+    auto l = load_ci_small();
+    auto run = make_run(l);
+    // Placement: no overlaps at all (random sequential placement keeps a gap).
+    run->sim().refresh_forces();
+    EXPECT_EQ(run->sim().max_overlap_ratio(), 0.0);
+    EXPECT_EQ(run->sim().contacts(), 0u);
+    const std::size_t placed = run->sim().particles().size();
+    EXPECT_GT(placed, 800u);
+    // Fill and settle.
+    while (run->phase() == HopperRun::Phase::filling) ASSERT_EQ(run->advance(), StepStatus::ok);
+    const auto settled = run->results();
+    EXPECT_NEAR(settled.bed_height, l.scene.fill.bed_height, 0.01) << run->log();
+    EXPECT_GT(settled.packing_fraction, 0.5);
+    EXPECT_LT(settled.packing_fraction, 0.66);
+    EXPECT_LT(run->sim().max_overlap_ratio(), 0.05) << "settled bed overlaps stay small";
+    const auto& p = run->sim().particles();
+    double ke = 0;
+    for (std::size_t i = 0; i < p.size(); ++i) ke += 0.5 * p.mass[i] * p.v[i].squaredNorm();
+    EXPECT_LT(ke / double(p.size()), 2 * l.scene.fill.ke_threshold) << "the bed is at rest when the outlet opens";
+    // Discharge to the end.
+    while (run->phase() != HopperRun::Phase::done) ASSERT_EQ(run->advance(), StepStatus::ok);
+    const auto r = run->results();
+    EXPECT_EQ(r.particles_lost, 0u);
+    EXPECT_EQ(r.count_discharged + r.particles_remaining, r.particles_filled) << "every particle accounted for";
+    EXPECT_GT(r.discharge_rate, 0);
+    EXPECT_GT(r.r2, 0.98);
+    EXPECT_LT(r.fit_t0, r.fit_t1);
+    std::printf("[measured] ci-small: %zu particles, bed %.4f m, packing %.3f, rate %.4f kg/s, R^2 %.4f, %zu remaining\n",
+                r.particles_filled, r.bed_height, r.packing_fraction, r.discharge_rate, r.r2, r.particles_remaining);
+    for (const auto& b : r.beverloo) {
+        EXPECT_GT(b.rate, 0);
+        std::printf("[measured]   Beverloo %s d = %.3f mm: %.4f kg/s (%+.1f %%)\n", b.diameter_kind.c_str(), b.d * 1e3, b.rate,
+                    b.error_percent);
+    }
+}
+
+TEST(Hopper, SameSeedSameFill) {
+    auto l = load_ci_small();
+    auto a = make_run(l), b = make_run(l);
+    EXPECT_EQ(a->sim().state_hash(), b->sim().state_hash());
+    auto l2 = load_ci_small({"simulation.seed=2"});
+    auto c = make_run(l2);
+    EXPECT_NE(a->sim().state_hash(), c->sim().state_hash());
+}

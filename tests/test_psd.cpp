@@ -1,0 +1,85 @@
+// PSD generator: lognormal by number, truncated, its realised moments and percentiles against
+// the distribution it samples.
+#include "hopper/psd.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace hopper;
+
+namespace {
+double Phi(double x) { return 0.5 * std::erfc(-x / std::sqrt(2.0)); }
+// Fraction of the mass (volume) of the truncated lognormal below x.
+double mass_cdf(const LogNormal& ln, double lo, double hi, double x) {
+    const double m = ln.mu_ln + 3 * ln.sigma_ln * ln.sigma_ln, s = ln.sigma_ln;
+    auto F = [&](double d) { return Phi((std::log(d) - m) / s); };
+    return (F(x) - F(lo)) / (F(hi) - F(lo));
+}
+}  // namespace
+
+TEST(Psd, UntruncatedConversion) {
+    const auto ln = lognormal_from_moments(0.005, 0.3);
+    EXPECT_NEAR(ln.sigma_ln, std::sqrt(std::log(1.09)), 1e-12);
+    EXPECT_NEAR(std::exp(ln.mu_ln + 0.5 * ln.sigma_ln * ln.sigma_ln), 0.005, 1e-12);
+}
+
+TEST(Psd, SampledMomentsMatchTheSetValues) {
+    for (double cv : {0.1, 0.3, 0.5, 0.7}) {
+        PsdSpec spec;
+        spec.mean_diameter = 0.005;
+        spec.sigma_over_mu = cv;
+        std::mt19937_64 rng(42);
+        const std::size_t n = 200000;
+        const auto d = sample_psd(spec, n, rng);
+        const auto st = psd_stats(d);
+        // Sampling error of the mean: sigma / sqrt(n); 4 standard errors.
+        const double se_mean = cv * spec.mean_diameter / std::sqrt(double(n));
+        EXPECT_NEAR(st.mean, spec.mean_diameter, 4 * se_mean) << "cv " << cv;
+        // Sampling error of sigma/mu: below cv * 3/sqrt(n) for these tails; use 1 % relative.
+        EXPECT_NEAR(st.sigma_over_mu, cv, 0.01 * cv) << "cv " << cv;
+        EXPECT_GE(st.d_min, spec.lower());
+        EXPECT_LE(st.d_max, spec.upper());
+        // Mass-based median: half the mass of the distribution lies below it.
+        LogNormal ln;
+        std::string err;
+        ASSERT_TRUE(solve_truncated_lognormal(0.005, cv, spec.lower(), spec.upper(), ln, err)) << err;
+        EXPECT_NEAR(mass_cdf(ln, spec.lower(), spec.upper(), st.d50_m), 0.5, 0.01) << "cv " << cv;
+        EXPECT_NEAR(mass_cdf(ln, spec.lower(), spec.upper(), st.d10_m), 0.1, 0.01) << "cv " << cv;
+        EXPECT_NEAR(mass_cdf(ln, spec.lower(), spec.upper(), st.d90_m), 0.9, 0.01) << "cv " << cv;
+        // Ordering: number percentiles below mass percentiles; d32 between the number mean and d90_m.
+        EXPECT_LT(st.d50_n, st.d50_m);
+        EXPECT_GT(st.d32, st.mean);
+        EXPECT_LT(st.d32, st.d90_m);
+        std::printf("[measured] sigma/mu %.1f: mean %.4f mm, sigma/mu %.4f, d10/50/90 n %.3f/%.3f/%.3f mm, mass %.3f/%.3f/%.3f mm, d32 %.3f mm\n",
+                    cv, st.mean * 1e3, st.sigma_over_mu, st.d10_n * 1e3, st.d50_n * 1e3, st.d90_n * 1e3, st.d10_m * 1e3,
+                    st.d50_m * 1e3, st.d90_m * 1e3, st.d32 * 1e3);
+    }
+}
+
+TEST(Psd, TruncationRespectedAndReproducible) {
+    PsdSpec spec;
+    spec.sigma_over_mu = 0.5;
+    spec.d_min = 0.003;
+    spec.d_max = 0.008;
+    std::mt19937_64 a(7), b(7);
+    const auto da = sample_psd(spec, 10000, a), db = sample_psd(spec, 10000, b);
+    EXPECT_EQ(da, db);
+    for (double x : da) {
+        ASSERT_GE(x, 0.003);
+        ASSERT_LE(x, 0.008);
+    }
+}
+
+TEST(Psd, MonodisperseAndUnreachableWidth) {
+    PsdSpec spec;
+    spec.sigma_over_mu = 0;
+    std::mt19937_64 rng(1);
+    const auto st = psd_stats(sample_psd(spec, 100, rng));
+    EXPECT_DOUBLE_EQ(st.mean, 0.005);
+    EXPECT_DOUBLE_EQ(st.sigma_over_mu, 0);
+    LogNormal ln;
+    std::string err;
+    EXPECT_FALSE(solve_truncated_lognormal(0.005, 1.5, 0.004, 0.006, ln, err));
+    EXPECT_NE(err.find("widen"), std::string::npos);
+}
