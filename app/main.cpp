@@ -1,11 +1,16 @@
 // hopperdem: the command line. Only main() decides exit codes: 0 done, 1 the run failed
 // (divergence), 2 bad input.
+#include "bench_command.h"
 #include "run_command.h"
+#ifdef HOPPER_WITH_RENDER
+#include "render/render_command.h"
+#endif
 
 #include "hopper/params.h"
 
 #include <CLI/CLI.hpp>
 
+#include <functional>
 #include <iostream>
 
 int main(int argc, char** argv) {
@@ -23,6 +28,18 @@ int main(int argc, char** argv) {
         ->delimiter(',');
     run_cmd->add_flag("--quiet", run.quiet, "No progress output");
 
+    hopperapp::BenchOptions bench;
+    auto* bench_cmd = app.add_subcommand("bench", "Time the discharge of a settled hopper bed (the fill is not timed)");
+    bench_cmd->add_option("scene", bench.scene, "Hopper scene (default assets/scenes/bench.toml)");
+    bench_cmd->add_option("--threads", bench.threads, "Engine threads (0: all hardware threads)");
+    bench_cmd->add_option("--steps", bench.steps, "Timed steps of discharge (default 15000)");
+    bench_cmd->add_option("--json", bench.json, "Also write the figures to this JSON file");
+
+#ifdef HOPPER_WITH_RENDER
+    // `hopperdem render` (and later `gui`): registered by the render layer (app/render/).
+    std::function<int()> render_main = hopperapp::add_render_commands(app);
+#endif
+
     auto* keys_cmd = app.add_subcommand("keys", "List every scene key with its unit, range and meaning (Markdown)");
 
     try {
@@ -32,6 +49,13 @@ int main(int argc, char** argv) {
         return code == 0 ? 0 : 2;
     }
     if (*run_cmd) return hopperapp::run_scene(run);
+    if (*bench_cmd) return hopperapp::bench_scene(bench);
+#ifdef HOPPER_WITH_RENDER
+    if (render_main) {
+        const int rc = render_main();
+        if (rc >= 0) return rc;
+    }
+#endif
     if (*keys_cmd) {
         std::cout << hopper::params_markdown();
         return 0;

@@ -88,6 +88,10 @@ int run_scene(const RunOptions& opt) {
         } else {
             hopper::check_time_step(scene, model.materials, particles, dtinfo);
             own = std::make_unique<hopper::Simulation>(std::move(model), std::move(particles));
+            if (auto err = hopper::check_initial_overlap(scene, *own)) {
+                std::cerr << "error: " << err->message << "\n";
+                return 2;
+            }
         }
     } catch (const std::exception& e) {
         std::cerr << "error: " << e.what() << "\n";
@@ -107,8 +111,10 @@ int run_scene(const RunOptions& opt) {
     const auto total_steps = until_done ? std::uint64_t(-1) : std::uint64_t(std::llround(scene.end_time / dt));
     const auto every = std::max<std::uint64_t>(1, std::uint64_t(std::llround(scene.output_every / dt)));
     if (!opt.quiet) {
-        std::fprintf(stderr, "hopperdem run %s: %zu particles, dt %.3g s (Rayleigh time of the smallest, d = %.3g m: %.3g s), %d threads\n",
-                     opt.scene.c_str(), sim->particles().size(), dt, dtinfo.d_min, dtinfo.rayleigh, sim->threads());
+        std::fprintf(stderr, "hopperdem run %s: %zu particles, %d threads\n", opt.scene.c_str(), sim->particles().size(), sim->threads());
+        std::fprintf(stderr, "time step: dt %.3g s; smallest particle d = %.3g m: Rayleigh time %.3g s (dt at most %.3g s), Hertz contact "
+                     "%.3g s at %.2f m/s (%.0f steps per contact)\n", dt, dtinfo.d_min, dtinfo.rayleigh, dtinfo.safe, dtinfo.hertz,
+                     dtinfo.impact_speed, dtinfo.steps_per_contact);
         if (!dtinfo.note.empty()) std::fprintf(stderr, "%s\n", dtinfo.note.c_str());
         if (hop) std::fprintf(stderr, "%s", hop->log().c_str());
     }
@@ -207,6 +213,9 @@ int run_scene(const RunOptions& opt) {
     j["dt_rayleigh_s"] = dtinfo.rayleigh;
     j["dt_safe_s"] = dtinfo.safe;
     j["d_min_present_m"] = dtinfo.d_min;
+    j["dt_hertz_contact_s"] = dtinfo.hertz;
+    j["impact_speed_m_s"] = dtinfo.impact_speed;
+    j["steps_per_contact"] = dtinfo.steps_per_contact;
     if (!dtinfo.note.empty()) j["dt_warning"] = dtinfo.note;
     std::ostringstream ds;
     if (hop) {
@@ -267,8 +276,20 @@ int run_scene(const RunOptions& opt) {
         std::fprintf(stderr, "done: %.4f s simulated in %.2f s wall (%.1f ns per particle-step); wrote %s\n",
                      sim->time(), wall, j["ns_per_particle_step"].get<double>(), (out / "summary.json").c_str());
     if (status != hopper::StepStatus::ok) {
-        std::cerr << "error: the run stopped at step " << sim->steps() << " (t = " << sim->time()
-                  << " s): " << status_text(status) << "\n";
+        const auto& rep = hop ? hop->report() : sim->report();
+        std::ostringstream st;
+        st << "id,x,y,z,vx,vy,vz,wx,wy,wz,diameter,fx,fy,fz\n";
+        st.precision(12);
+        const auto& p = sim->particles();
+        for (std::size_t i = 0; i < p.size(); ++i)
+            st << p.id[i] << "," << p.x[i].x() << "," << p.x[i].y() << "," << p.x[i].z() << "," << p.v[i].x() << "," << p.v[i].y()
+               << "," << p.v[i].z() << "," << p.w[i].x() << "," << p.w[i].y() << "," << p.w[i].z() << "," << 2 * p.radius[i] << ","
+               << p.f[i].x() << "," << p.f[i].y() << "," << p.f[i].z() << "\n";
+        std::string e2;
+        write_atomic(out / "failure_state.csv", st.str(), e2);
+        std::cerr << "error: the run stopped at step " << rep.step << " (t = " << rep.time << " s), particle " << rep.particle << ": "
+                  << (rep.cause.empty() ? status_text(status) : rep.cause) << ". What to do: " << rep.remedy
+                  << ". The state at the stop is in " << (out / "failure_state.csv").string() << "\n";
         return 1;
     }
     return 0;

@@ -20,3 +20,17 @@ hopper_test(test_cli)
 add_dependencies(test_cli hopperdem)
 hopper_test(test_psd)
 hopper_test(test_hopper)
+hopper_test(test_stability)
+
+# The full lab scene (minutes): labelled slow; `ctest -LE slow` leaves it out.
+add_executable(test_lab test_lab.cpp)
+target_link_libraries(test_lab PRIVATE engine_scene GTest::gtest GTest::gtest_main)
+target_compile_definitions(test_lab PRIVATE HOPPER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(test_lab DISCOVERY_TIMEOUT 60 PROPERTIES LABELS slow TIMEOUT 900)
+
+# The render layer: off-screen OSMesa pixels, and `hopperdem render` end to end.
+if(HOPPER_BUILD_GUI)
+  hopper_test(test_render)
+  target_link_libraries(test_render PRIVATE render)
+  add_dependencies(test_render hopperdem)
+endif()

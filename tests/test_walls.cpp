@@ -116,7 +116,9 @@ TEST(Walls, GateHoldsThenOpens) {
     hopper::Simulation sim(model, p);
     for (int s = 0; s < 10000; ++s) {
         sim.step();
-        if (sim.time() < 0.05) ASSERT_GT(sim.particles().x[0].z(), 0);
+        if (sim.time() < 0.05) {
+            ASSERT_GT(sim.particles().x[0].z(), 0);
+        }
     }
     EXPECT_LT(sim.particles().x[0].z(), 0) << "after open_time the particle falls through";
 }

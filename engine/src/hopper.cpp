@@ -138,8 +138,9 @@ HopperRun::HopperRun(const Model& base, const HopperSpec& hopper, const PsdSpec&
             break;
         }
     }
-    // The cylinder reaches well above the placement region (particles bounce on landing).
-    top_ = hopper_.cylinder_top > 0 ? hopper_.cylinder_top : std::max(1.2 * z_hi, 1.3 * target_h) + 0.05;
+    // The cylinder reaches well above the placement region: with e = 0.99 small particles splash
+    // up to several times the bed height when the large ones land. At least 0.6 m, like the seed's.
+    top_ = hopper_.cylinder_top > 0 ? hopper_.cylinder_top : std::max({0.6, 1.5 * z_hi + 0.1, 1.3 * target_h + 0.1});
     auto walls = hopper_walls(hopper_, top_);
     model.walls.insert(model.walls.begin(), walls.begin(), walls.end());
     sim_ = std::make_unique<Simulation>(std::move(model), std::move(P));
@@ -231,6 +232,14 @@ void HopperRun::remove_out() {
     bool any = false;
     auto lost = [&](std::size_t i) {
         ++lost_;
+        if (report_.status == StepStatus::ok) {
+            report_.status = StepStatus::escaped;
+            report_.step = sim_->steps();
+            report_.time = sim_->time();
+            report_.particle = p.id[i];
+            report_.cause = "the particle left the hopper other than through the outlet";
+            report_.remedy = "it tunnelled through a wall or was flung out: reduce simulation.dt (try \"auto\"), or raise the wall's Young's modulus";
+        }
         std::ostringstream o;
         o << "lost: particle " << p.id[i] << " (d = " << 2 * p.radius[i] << " m) left the domain at t = " << sim_->time()
           << " s, x = (" << p.x[i].x() << ", " << p.x[i].y() << ", " << p.x[i].z() << ") m, v = (" << p.v[i].x() << ", "
@@ -266,9 +275,12 @@ StepStatus HopperRun::advance() {
     if (phase_ == Phase::done) return StepStatus::ok;
     const StepStatus st = sim_->step();
     if (st != StepStatus::ok) return st;
+    if (report_.status != StepStatus::ok) return report_.status;
     const std::uint64_t n = sim_->steps();
     const std::uint64_t check = std::max<std::uint64_t>(1, std::uint64_t(0.005 / sim_->model().dt));
     if (phase_ == Phase::filling) {
+        if (n % 50 == 0) remove_out();
+        if (report_.status != StepStatus::ok) return report_.status;
         if (settled_time_ < 0 && n % check == 0 && sim_->time() > 0.05) {
             const bool calm = settled() || sim_->time() > fill_.max_time;
             if (calm) {
@@ -312,6 +324,7 @@ StepStatus HopperRun::advance() {
     }
     // Discharging.
     if (n % 50 == 0) remove_out();
+    if (report_.status != StepStatus::ok) return report_.status;
     if (time_since_open() >= next_sample_) {
         sample();
         next_sample_ += dis_.sample_every;

@@ -315,6 +315,15 @@ std::optional<SceneError> build_model(const Scene& scene, Model& model, Particle
     return std::nullopt;
 }
 
+std::optional<SceneError> check_initial_overlap(const Scene& scene, const Simulation& sim) {
+    if (scene.max_initial_overlap <= 0 || sim.max_overlap_ratio() <= scene.max_initial_overlap) return std::nullopt;
+    std::ostringstream o;
+    o << "the initial state overlaps by " << 100 * sim.max_overlap_ratio() << " % of the smaller radius, above simulation.max_initial_overlap ("
+      << 100 * scene.max_initial_overlap << " %): released, that stored elastic energy would fling particles off at speed. Fix: place "
+      << "the particles further apart (check [[particles]] positions and diameters), or raise simulation.max_initial_overlap";
+    return SceneError{o.str()};
+}
+
 std::optional<SceneError> check_time_step(const Scene& scene, const std::vector<Material>& materials,
                                           const Particles& particles, TimeStepInfo& info) {
     info.dt = scene.model.dt;
@@ -328,10 +337,29 @@ std::optional<SceneError> check_time_step(const Scene& scene, const std::vector<
     info.rayleigh = tr;
     info.d_min = 2 * rmin;
     info.safe = scene.dt_safety * tr;
+    // Hertz contact duration of two of the smallest particles at the largest expected impact speed.
+    double v = scene.impact_speed;
+    if (v <= 0 && scene.has_hopper) {
+        double h = scene.fill.bed_height > 0 ? scene.fill.bed_height : 0.1;
+        v = std::sqrt(2 * scene.model.gravity.norm() * h);
+    }
+    if (v <= 0) for (const auto& pv : particles.v) v = std::max(v, 2 * pv.norm());
+    if (v <= 0) v = 1.0;
+    info.impact_speed = v;
+    {
+        double th = 1e300;
+        for (const auto& m : materials) {
+            const double ms = m.density * 4.0 / 3.0 * kPi * rmin * rmin * rmin;
+            th = std::min(th, hertz_contact_time(effective_youngs(m, m), 0.5 * rmin, 0.5 * ms, v));
+        }
+        info.hertz = th;
+    }
     if (scene.dt_text == "auto") {
         info.dt = info.safe;
+        info.steps_per_contact = info.hertz / info.dt;
         return std::nullopt;
     }
+    info.steps_per_contact = info.hertz / info.dt;
     if (info.dt > info.safe) {
         std::ostringstream o;
         o << "simulation.dt = " << info.dt << " s is too large for the particles present: the smallest (diameter "

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <sstream>
 #include <stdexcept>
 
 namespace hopper {
@@ -199,6 +200,7 @@ void Simulation::force_pass() {
         buf_f_.resize(nbuf); buf_t_.resize(nbuf); buf_fs_.resize(nbuf);
     }
     thread_max_overlap_.assign(nbuf, 0.0);
+    thread_max_overlap_at_.assign(nbuf, 0);
     thread_contacts_.assign(nbuf, 0);
     const std::size_t nm = model_.materials.size();
     const double dt = model_.dt;
@@ -223,6 +225,7 @@ void Simulation::force_pass() {
             if constexpr (Rec) { buf_fs_[tid].assign(N, 0.0); FS = buf_fs_[tid].data(); }
         }
         double maxov = 0;
+        Index maxat = 0;
         std::size_t ncont = 0;
         const Vec3* X = p_.x.data();
         const Vec3* V = p_.v.data();
@@ -268,11 +271,13 @@ void Simulation::force_pass() {
                     FS[i] += fm;
                     FS[j] += fm;
                 }
-                maxov = std::max(maxov, geo.delta / std::min(ri, rj));
+                const double ov = geo.delta / std::min(ri, rj);
+                if (ov > maxov) { maxov = ov; maxat = Index(ri < rj ? i : j); }
                 ++ncont;
             }
         }
         thread_max_overlap_[tid] = maxov;
+        thread_max_overlap_at_[tid] = maxat;
         thread_contacts_[tid] = ncont;
     });
     const auto t1 = Clock::now();
@@ -281,6 +286,7 @@ void Simulation::force_pass() {
     // Reduction (fixed order), gravity, then wall contacts per particle (owner only: no race).
     pool_->parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
         double maxov = 0;
+        Index maxat = 0;
         std::size_t ncont = 0;
         for (std::size_t i = b; i < e; ++i) {
             for (int t = 1; t < nbuf; ++t) {
@@ -331,17 +337,21 @@ void Simulation::force_pass() {
                 p_.f[i] += c.force;
                 p_.t[i] += c.torque_i;
                 if constexpr (Rec) p_.force_sum[i] += c.force.norm();
-                maxov = std::max(maxov, geo.delta / ri);
+                if (geo.delta / ri > maxov) { maxov = geo.delta / ri; maxat = Index(i); }
                 ++ncont;
             }
         }
-        thread_max_overlap_[tid] = std::max(thread_max_overlap_[tid], maxov);
+        if (maxov > thread_max_overlap_[tid]) {
+            thread_max_overlap_[tid] = maxov;
+            thread_max_overlap_at_[tid] = maxat;
+        }
         thread_contacts_[tid] += ncont;
     });
     prof_.t_walls += seconds_since(t1);
     max_overlap_ = 0;
     n_contacts_ = 0;
     for (int t = 0; t < nbuf; ++t) {
+        if (thread_max_overlap_[t] > max_overlap_) max_overlap_at_ = thread_max_overlap_at_[t];
         max_overlap_ = std::max(max_overlap_, thread_max_overlap_[t]);
         n_contacts_ += thread_contacts_[t];
     }
@@ -389,9 +399,31 @@ StepStatus Simulation::step() {
         bad[tid] = nonfinite;
     });
     prof_.t_integrate += seconds_since(t0);
+    report_ = StepReport{};
     for (char c : bad)
-        if (c) return StepStatus::non_finite;
-    return StepStatus::ok;
+        if (c) {
+            std::size_t i = 0;
+            while (i < N && p_.v[i].allFinite() && p_.x[i].allFinite()) ++i;
+            report_.status = StepStatus::non_finite;
+            report_.particle = i < N ? p_.id[i] : 0;
+            report_.cause = "a non-finite velocity (NaN or infinity)";
+            report_.remedy = "reduce simulation.dt (try \"auto\"), or check the initial state for large overlaps";
+            break;
+        }
+    if (report_.status == StepStatus::ok && model_.max_overlap_ratio > 0 && max_overlap_ > model_.max_overlap_ratio) {
+        report_.status = StepStatus::overlap_too_large;
+        report_.particle = N ? p_.id[max_overlap_at_] : 0;
+        report_.value = max_overlap_;
+        std::ostringstream o;
+        o << "an overlap of " << 100 * max_overlap_ << " % of the smaller radius (the guard is "
+          << 100 * model_.max_overlap_ratio << " %)";
+        report_.cause = o.str();
+        report_.remedy = "the contacts are too soft for the impact speeds, or dt is too large: reduce simulation.dt, raise the "
+                         "Young's modulus, or raise simulation.max_overlap_ratio if such overlaps are intended";
+    }
+    report_.step = steps_;
+    report_.time = time_;
+    return report_.status;
 }
 
 Energies Simulation::energies() const {
@@ -432,6 +464,14 @@ Energies Simulation::energies() const {
         }
     }
     return e;
+}
+
+std::size_t Simulation::scratch_bytes() const {
+    std::size_t b = x_at_build_.capacity() * sizeof(Vec3);
+    for (const auto& v : buf_f_) b += v.capacity() * sizeof(Vec3);
+    for (const auto& v : buf_t_) b += v.capacity() * sizeof(Vec3);
+    for (const auto& v : buf_fs_) b += v.capacity() * sizeof(double);
+    return b;
 }
 
 std::uint64_t Simulation::state_hash() const {

@@ -108,6 +108,8 @@ public:
     /// Opens the outlet now (the GUI's command); normally it opens after settling.
     void open_outlet();
     std::string log() const { return log_; }
+    /// What stopped the run (the simulation's report, or a particle lost from the hopper).
+    const StepReport& report() const { return report_.status != StepStatus::ok ? report_ : sim_->report(); }
 
 private:
     bool settled() const;
@@ -138,6 +140,7 @@ private:
     PsdStats psd_filled_;
     std::vector<DischargeSample> series_;
     std::string log_;
+    StepReport report_;
 };
 
 }  // namespace hopper

@@ -50,6 +50,8 @@ struct Scene {
     std::string dt_text = "2e-05";    ///< as given ("auto" or a number)
     double dt_safety = 0.5;           ///< largest allowed dt / critical dt
     bool allow_large_dt = false;
+    double impact_speed = 0;          ///< for the Hertz contact duration (unit: m/s); 0: derived
+    double max_initial_overlap = 0.05;///< refuse initial overlaps above this fraction of the smaller radius
     double end_time = 0.1;            ///< (unit: s)
     bool end_time_set = false;        ///< end_time given in the file or by --set
     long long seed = 1;
@@ -91,8 +93,15 @@ struct TimeStepInfo {
     double rayleigh = 0;      ///< Rayleigh time of the smallest particle (unit: s)
     double safe = 0;          ///< dt_safety * rayleigh (unit: s)
     double d_min = 0;         ///< smallest diameter present (unit: m)
+    double impact_speed = 0;  ///< used for the contact duration (unit: m/s)
+    double hertz = 0;         ///< Hertz contact duration of two smallest particles at impact_speed (unit: s)
+    double steps_per_contact = 0;  ///< hertz / dt
     std::string note;
 };
+/// Refuses an initial state whose overlaps exceed simulation.max_initial_overlap (a bad fill
+/// would release its stored elastic energy as particles flying off).
+std::optional<SceneError> check_initial_overlap(const Scene& scene, const Simulation& sim);
+
 std::optional<SceneError> check_time_step(const Scene& scene, const std::vector<Material>& materials,
                                           const Particles& particles, TimeStepInfo& info);
 

@@ -38,6 +38,8 @@ struct Model {
     /// Reorder particles by grid cell on every rebuild (memory locality) once there are at least
     /// this many; 0 never. Particle indices then change at rebuilds: use Particles::id.
     std::size_t sort_threshold = 4096;
+    /// Guard: stop when an overlap exceeds this fraction of the smaller radius (0: off).
+    double max_overlap_ratio = 0.35;
 };
 
 /// Energies of the current state (unit: J).
@@ -74,7 +76,11 @@ public:
     double skin() const { return skin_; }
     int threads() const { return pool_->size(); }
     const LawParts& parts() const { return parts_; }
+    /// Bytes of the per-thread buffers and the positions at the last build.
+    std::size_t scratch_bytes() const;
 
+    /// What went wrong in the last step (status ok if nothing).
+    const StepReport& report() const { return report_; }
     /// Largest overlap / smaller radius of the last force pass.
     double max_overlap_ratio() const { return max_overlap_; }
     /// Number of particle-particle and particle-wall contacts (overlap > 0) of the last pass.
@@ -130,6 +136,9 @@ private:
     std::vector<std::size_t> thread_contacts_;
     double max_overlap_ = 0;
     std::size_t n_contacts_ = 0;
+    std::vector<Index> thread_max_overlap_at_;
+    Index max_overlap_at_ = 0;
+    StepReport report_;
     StepProfile prof_;
     using PassFn = void (Simulation::*)();
     PassFn pass_ = nullptr;

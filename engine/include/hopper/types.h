@@ -21,4 +21,15 @@ enum class StepStatus {
     escaped,          ///< a particle left the domain other than through an outlet
 };
 
+/// Details of a step that did not go well: where, what, and what to do about it.
+struct StepReport {
+    StepStatus status = StepStatus::ok;
+    std::uint64_t step = 0;     ///< the step at which it was found
+    double time = 0;            ///< (unit: s)
+    std::uint32_t particle = 0; ///< id of the particle concerned
+    double value = 0;           ///< the offending value (overlap ratio, ...)
+    std::string cause;
+    std::string remedy;
+};
+
 }  // namespace hopper

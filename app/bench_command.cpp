@@ -1,0 +1,119 @@
+#include "bench_command.h"
+
+#include "hopper/hopper.h"
+#include "hopper/scene.h"
+
+#include <nlohmann/json.hpp>
+
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <thread>
+
+namespace hopperapp {
+
+namespace {
+
+template <class V>
+std::size_t bytes_of(const V& v) { return v.capacity() * sizeof(typename V::value_type); }
+
+// Bytes held by the particle arrays and the lists (contact history included).
+std::size_t state_bytes(const hopper::Simulation& sim) {
+    const auto& p = sim.particles();
+    std::size_t b = bytes_of(p.x) + bytes_of(p.v) + bytes_of(p.w) + bytes_of(p.f) + bytes_of(p.t) +
+                    bytes_of(p.radius) + bytes_of(p.mass) + bytes_of(p.inertia) + bytes_of(p.inv_mass) +
+                    bytes_of(p.inv_inertia) + bytes_of(p.material) + bytes_of(p.id) + bytes_of(p.force_sum);
+    const auto& l = sim.pair_list();
+    b += bytes_of(l.offset) + bytes_of(l.j) + bytes_of(l.hist) + bytes_of(l.image);
+    const auto& w = sim.wall_list();
+    b += bytes_of(w.offset) + bytes_of(w.wall) + bytes_of(w.elem) + bytes_of(w.hist);
+    return b + sim.scratch_bytes();
+}
+
+}  // namespace
+
+int bench_scene(const BenchOptions& opt) {
+    auto loaded = hopper::load_scene(opt.scene);
+    if (auto* err = std::get_if<hopper::SceneError>(&loaded)) {
+        std::cerr << "error: " << err->message << "\n";
+        return 2;
+    }
+    auto& scene = std::get<hopper::Scene>(loaded);
+    if (!scene.has_hopper) {
+        std::cerr << "error: " << opt.scene << " is not a hopper scene (no [hopper] table); bench times a discharge\n";
+        return 2;
+    }
+    hopper::Model model;
+    hopper::Particles none;
+    if (auto err = hopper::build_model(scene, model, none)) {
+        std::cerr << "error: " << err->message << "\n";
+        return 2;
+    }
+    model.threads = opt.threads > 0 ? opt.threads : (scene.model.threads > 0 ? scene.model.threads : int(std::max(1u, std::thread::hardware_concurrency())));
+    if (opt.threads == 0) model.threads = int(std::max(1u, std::thread::hardware_concurrency()));
+    hopper::HopperRun run(model, scene.hopper, scene.psd, scene.fill, scene.discharge, std::uint64_t(scene.seed));
+    hopper::TimeStepInfo info;
+    if (auto err = hopper::check_time_step(scene, model.materials, run.sim().particles(), info)) {
+        std::cerr << "error: " << err->message << "\n";
+        return 2;
+    }
+    run.sim().set_dt(info.dt);
+    std::fprintf(stderr, "bench %s: filling %zu particles (untimed) ...\n", opt.scene.c_str(), run.sim().particles().size());
+    while (run.phase() == hopper::HopperRun::Phase::filling)
+        if (run.advance() != hopper::StepStatus::ok) { std::cerr << "error: the fill diverged\n"; return 1; }
+    const auto settled = run.results();
+    const hopper::StepProfile before = run.sim().profile();
+    const std::size_t n0 = run.sim().particles().size();
+    std::uint64_t particle_steps = 0;
+    std::size_t max_bytes = 0;
+    const auto t0 = std::chrono::steady_clock::now();
+    long long done = 0;
+    for (; done < opt.steps && run.phase() != hopper::HopperRun::Phase::done; ++done) {
+        particle_steps += run.sim().particles().size();
+        if (run.advance() != hopper::StepStatus::ok) { std::cerr << "error: the discharge diverged\n"; return 1; }
+        if ((done & 1023) == 0) max_bytes = std::max(max_bytes, state_bytes(run.sim()));
+    }
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const auto& pr = run.sim().profile();
+    const double tn = pr.t_neighbor - before.t_neighbor, tp = pr.t_pairs - before.t_pairs,
+                 tw = pr.t_walls - before.t_walls, ti = pr.t_integrate - before.t_integrate;
+    const double tsum = tn + tp + tw + ti;
+    rusage ru{};
+    getrusage(RUSAGE_SELF, &ru);
+    const double ns = wall * 1e9 / double(particle_steps);
+    const double mean_particles = double(particle_steps) / double(std::max<long long>(1, done));
+    const double bpp = double(max_bytes) / double(n0);
+    std::printf("scene                  %s\n", opt.scene.c_str());
+    std::printf("particles              %zu at the start of the timed discharge (bed %.4f m)\n", n0, settled.bed_height);
+    std::printf("threads                %d\n", run.sim().threads());
+    std::printf("steps                  %lld (dt %.3g s, %.3f s simulated)\n", done, run.sim().model().dt, done * run.sim().model().dt);
+    std::printf("wall time              %.3f s\n", wall);
+    std::printf("ns per particle-step   %.2f\n", ns);
+    std::printf("steps per second       %.1f\n", double(done) / wall);
+    std::printf("peak memory (RSS)      %.1f MiB\n", double(ru.ru_maxrss) / 1024.0);
+    std::printf("bytes per particle     %.0f (particle arrays, lists, contact history, scratch)\n", bpp);
+    std::printf("time share             neighbour %.1f %%, particle contacts %.1f %%, wall contacts %.1f %%, integration %.1f %%\n",
+                100 * tn / tsum, 100 * tp / tsum, 100 * tw / tsum, 100 * ti / tsum);
+    if (!opt.json.empty()) {
+        nlohmann::ordered_json j;
+        j["scene"] = opt.scene;
+        j["ns_per_particle_step"] = ns;
+        j["particles"] = n0;
+        j["mean_particles"] = mean_particles;
+        j["steps"] = done;
+        j["threads"] = run.sim().threads();
+        j["dt_s"] = run.sim().model().dt;
+        j["wall_time_s"] = wall;
+        j["steps_per_second"] = double(done) / wall;
+        j["peak_rss_mib"] = double(ru.ru_maxrss) / 1024.0;
+        j["bytes_per_particle"] = bpp;
+        j["share"] = {{"neighbor", tn / tsum}, {"particle_contacts", tp / tsum}, {"wall_contacts", tw / tsum}, {"integration", ti / tsum}};
+        std::ofstream(opt.json) << j.dump(2) << "\n";
+    }
+    return 0;
+}
+
+}  // namespace hopperapp

@@ -1,0 +1,18 @@
+#pragma once
+
+#include <string>
+
+namespace hopperapp {
+
+struct BenchOptions {
+    std::string scene = "assets/scenes/bench.toml";
+    int threads = -1;
+    long long steps = 15000;
+    std::string json;
+};
+
+/// `hopperdem bench`: fills and settles the scene untimed, then times `steps` steps of
+/// discharge. Returns the exit code.
+int bench_scene(const BenchOptions& opt);
+
+}  // namespace hopperapp

@@ -1,0 +1,381 @@
+#include "render/render_command.h"
+
+#include "../progress.h"
+#include "render/frame.h"
+#include "render/image_io.h"
+#include "render/osmesa_context.h"
+#include "render/snapshot_queue.h"
+
+#include "hopper/hopper.h"
+#include "hopper/scene.h"
+#include "hopper/simulation.h"
+
+#include <CLI/CLI.hpp>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+namespace hopperapp {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+bool parse_size(const std::string& s, int& w, int& h) {
+    const auto x = s.find_first_of("xX");
+    if (x == std::string::npos) return false;
+    try {
+        std::size_t p1 = 0, p2 = 0;
+        const std::string a = s.substr(0, x), b = s.substr(x + 1);
+        w = std::stoi(a, &p1);
+        h = std::stoi(b, &p2);
+        return p1 == a.size() && p2 == b.size();
+    } catch (...) {
+        return false;
+    }
+}
+
+bool parse_range(const std::string& s, double& lo, double& hi) {
+    const auto c = s.find(',');
+    if (c == std::string::npos) return false;
+    try {
+        std::size_t p1 = 0, p2 = 0;
+        const std::string a = s.substr(0, c), b = s.substr(c + 1);
+        lo = std::stod(a, &p1);
+        hi = std::stod(b, &p2);
+        return p1 == a.size() && p2 == b.size() && std::isfinite(lo) && std::isfinite(hi);
+    } catch (...) {
+        return false;
+    }
+}
+
+int bad(const std::string& msg) {
+    std::cerr << "error: " << msg << "\n";
+    return 2;
+}
+
+/// What the render thread reports back.
+struct WorkerResult {
+    std::mutex m;
+    std::string error;
+    std::size_t frames = 0;
+    double t_draw = 0, t_png = 0, t_movie = 0;  ///< seconds in total
+    std::size_t particles = 0;                   ///< summed over frames
+};
+
+/// The render thread: its own OSMesa context, renders each queued snapshot and writes it.
+void render_worker(SnapshotQueue& queue, WorkerResult& res, const FrameSettings& settings, int width, int height,
+                   std::string out_dir, std::string still_file, std::string movie_file, double fps,
+                   std::atomic<int>& ready) {
+    auto fail = [&](const std::string& e) {
+        {
+            std::lock_guard lk(res.m);
+            if (res.error.empty()) res.error = e;
+        }
+        queue.stop();
+    };
+    std::unique_ptr<OsMesaContext> ctx;
+    std::unique_ptr<FrameRenderer> frame;
+    MovieWriter movie;
+    try {
+        ctx = OsMesaContext::create_current(width, height);
+        frame = std::make_unique<FrameRenderer>(*ctx, settings);
+    } catch (const std::exception& e) {
+        fail(e.what());
+        ready = -1;
+        ready.notify_all();
+        return;
+    }
+    std::string err;
+    if (!movie_file.empty() && !movie.open(movie_file, width, height, fps, err)) {
+        fail(err);
+        ready = -1;
+        ready.notify_all();
+        return;
+    }
+    ready = 1;
+    ready.notify_all();
+    std::vector<std::uint8_t> rgb;
+    std::size_t index = 0;
+    while (auto snap = queue.pop()) {
+        const auto t0 = Clock::now();
+        frame->render(*snap);
+        if (!ctx->read_rgb(rgb)) {
+            fail("cannot read the rendered pixels back");
+            return;
+        }
+        const auto t1 = Clock::now();
+        const std::size_t n = snap->size();
+        queue.release(std::move(snap));
+        std::string path = still_file;
+        if (path.empty()) {
+            char name[32];
+            std::snprintf(name, sizeof name, "frame_%05zu.png", index);
+            path = (fs::path(out_dir) / name).string();
+        }
+        if (!write_png(path, width, height, rgb, err)) {
+            fail(err);
+            return;
+        }
+        const auto t2 = Clock::now();
+        if (movie.is_open() && !movie.write(rgb, err)) {
+            fail(err);
+            return;
+        }
+        const auto t3 = Clock::now();
+        std::lock_guard lk(res.m);
+        res.t_draw += std::chrono::duration<double>(t1 - t0).count();
+        res.t_png += std::chrono::duration<double>(t2 - t1).count();
+        res.t_movie += std::chrono::duration<double>(t3 - t2).count();
+        res.particles += n;
+        res.frames = ++index;
+    }
+    if (queue.stopped()) return;
+    if (movie.is_open() && !movie.close(err)) fail(err);
+}
+
+}  // namespace
+
+int render_scene(const RenderOptions& opt) {
+    // --- check the options (nothing is written before all of them pass) ---
+    const auto field = parse_field(opt.colour);
+    if (!field) return bad("--colour " + opt.colour + ": unknown field; allowed: " + field_names());
+    const auto view = parse_view(opt.view);
+    if (!view) return bad("--view " + opt.view + ": unknown view; allowed: " + view_names());
+    int width = 0, height = 0;
+    if (!parse_size(opt.size, width, height) || width < 16 || height < 16 || width > 8192 || height > 8192)
+        return bad("--size " + opt.size + ": expected WxH with 16 <= W, H <= 8192, e.g. --size 1280x720");
+    if (!opt.movie.empty() && (width % 2 || height % 2))
+        return bad("--size " + opt.size + ": a movie (H.264, yuv420p) needs an even width and height, e.g. 1280x720");
+    if (!(opt.fps > 0) || opt.fps > 1000) return bad("--fps " + std::to_string(opt.fps) + ": must be in (0, 1000]");
+    const double every = opt.every > 0 ? opt.every : 1.0 / opt.fps;
+    if (opt.every < 0 || !std::isfinite(opt.every)) return bad("--every " + std::to_string(opt.every) + ": must be > 0 (simulated seconds)");
+    RangeSpec range;
+    if (!opt.range.empty()) {
+        if (!parse_range(opt.range, range.lo, range.hi) || !(range.hi > range.lo))
+            return bad("--range " + opt.range + ": expected lo,hi with lo < hi, in the field's unit, e.g. --range 0,1.5");
+        range.fixed = true;
+    }
+    CutMode cut = CutMode::automatic;
+    if (opt.cut == "on") cut = CutMode::on;
+    else if (opt.cut == "off") cut = CutMode::off;
+    else if (opt.cut != "auto") return bad("--cut " + opt.cut + ": allowed: auto, on, off");
+    if (opt.samples < 1 || opt.samples > 16) return bad("--samples " + std::to_string(opt.samples) + ": must be 1 to 16");
+    const bool still = opt.at >= 0;
+    if (still && !opt.movie.empty()) return bad("--at " + std::to_string(opt.at) + ": a still has no movie; leave out --movie");
+    if (opt.out.empty()) return bad("--out: required (the frame directory, or with --at the still's .png file)");
+    if (still && fs::path(opt.out).extension() != ".png")
+        return bad("--out " + opt.out + ": with --at, --out is the still's file name and must end in .png");
+
+    // --- the scene, as `hopperdem run` builds it ---
+    auto loaded = hopper::load_scene(opt.scene, opt.sets);
+    if (auto* e = std::get_if<hopper::SceneError>(&loaded)) return bad(e->message);
+    auto& scene = std::get<hopper::Scene>(loaded);
+    hopper::Model model;
+    hopper::Particles particles;
+    if (auto e = hopper::build_model(scene, model, particles)) return bad(e->message);
+    if (opt.threads >= 0) model.threads = opt.threads;
+    if (model.threads <= 0) model.threads = int(std::max(1u, std::thread::hardware_concurrency()));
+    std::unique_ptr<hopper::HopperRun> hop;
+    std::unique_ptr<hopper::Simulation> own;
+    hopper::TimeStepInfo dtinfo;
+    try {
+        if (scene.has_hopper) {
+            hop = std::make_unique<hopper::HopperRun>(model, scene.hopper, scene.psd, scene.fill, scene.discharge,
+                                                       std::uint64_t(scene.seed));
+            if (auto e = hopper::check_time_step(scene, model.materials, hop->sim().particles(), dtinfo)) return bad(e->message);
+            hop->sim().set_dt(dtinfo.dt);
+        } else {
+            hopper::check_time_step(scene, model.materials, particles, dtinfo);
+            own = std::make_unique<hopper::Simulation>(std::move(model), std::move(particles));
+        }
+    } catch (const std::exception& e) {
+        return bad(e.what());
+    }
+    hopper::Simulation* sim = hop ? &hop->sim() : own.get();
+    if (*field == ColourField::force) {
+        sim->set_force_recording(true);  // Particles::force_sum exists only while recording
+        sim->refresh_forces();
+    }
+
+    // --- outputs ---
+    std::error_code ec;
+    const fs::path out(opt.out);
+    if (still) {
+        if (out.has_parent_path()) fs::create_directories(out.parent_path(), ec);
+    } else {
+        fs::create_directories(out, ec);
+    }
+    if (ec) return bad("--out " + opt.out + ": cannot create the directory: " + ec.message());
+    if (!opt.movie.empty() && fs::path(opt.movie).has_parent_path()) {
+        fs::create_directories(fs::path(opt.movie).parent_path(), ec);
+        if (ec) return bad("--movie " + opt.movie + ": cannot create the directory: " + ec.message());
+    }
+
+    const double dt = sim->model().dt;
+    const bool until_done = hop && !scene.end_time_set;
+    double end_time = until_done ? 1e300 : scene.end_time;
+    if (still) end_time = opt.at;
+    const auto total_steps =
+        end_time >= 1e299 ? std::uint64_t(-1) : std::uint64_t(std::max<long long>(0, std::llround(end_time / dt)));
+
+    FrameSettings settings;
+    settings.view = *view;
+    settings.cut = cut;
+    settings.range = range;
+    settings.overlay = !opt.no_overlay;
+    settings.samples = opt.samples;
+
+    SnapshotQueue queue(2);
+    WorkerResult res;
+    std::atomic<int> ready{0};
+    std::thread worker(render_worker, std::ref(queue), std::ref(res), std::cref(settings), width, height,
+                       still ? std::string() : out.string(), still ? out.string() : std::string(), opt.movie, opt.fps,
+                       std::ref(ready));
+    ready.wait(0);
+    if (ready < 0) {
+        worker.join();
+        std::cerr << "error: render: " << res.error << "\n";
+        return 1;
+    }
+    if (!opt.quiet) {
+        std::fprintf(stderr, "hopperdem render %s: %zu particles, dt %.3g s, %d threads; %dx%d, colour %s, view %s, ",
+                     opt.scene.c_str(), sim->particles().size(), dt, sim->threads(), width, height, field_info(*field).name,
+                     view_name(*view));
+        if (still) std::fprintf(stderr, "a still at t = %g s\n", opt.at);
+        else std::fprintf(stderr, "a frame every %g s of simulated time\n", every);
+        if (!dtinfo.note.empty()) std::fprintf(stderr, "%s\n", dtinfo.note.c_str());
+    }
+
+    const double remove_below = scene.has_hopper ? scene.discharge.remove_below : 0.0;
+    auto send = [&]() -> bool {
+        auto snap = queue.acquire();
+        if (!snap) return false;
+        take_snapshot(*sim, hop.get(), *field, scene.name, *snap);
+        snap->remove_below = remove_below;
+        queue.push(std::move(snap));
+        return true;
+    };
+
+    Progress progress(opt.quiet);
+    const auto t_start = Clock::now();
+    double t_sim = 0, t_snap = 0;
+    std::size_t sent = 0;
+    std::uint64_t next_frame = 0;  // index of the next frame: due at next_frame * every
+    hopper::StepStatus status = hopper::StepStatus::ok;
+    bool reached = !still || opt.at <= 0.5 * dt;
+    bool ok = true;
+    if (!still) {
+        const auto t0 = Clock::now();
+        ok = send();
+        t_snap += seconds_since(t0);
+        ++sent;
+        ++next_frame;
+    }
+    for (std::uint64_t s = 1; ok && s <= total_steps && !(still && reached); ++s) {
+        const auto t0 = Clock::now();
+        status = hop ? hop->advance() : sim->step();
+        t_sim += seconds_since(t0);
+        if (status != hopper::StepStatus::ok) break;
+        const double t = sim->time();
+        if (still) {
+            reached = t >= opt.at - 0.5 * dt;
+        } else if (t >= double(next_frame) * every - 0.5 * dt) {
+            const auto t1 = Clock::now();
+            ok = send();
+            t_snap += seconds_since(t1);
+            ++sent;
+            while (double(next_frame) * every - 0.5 * dt <= t) ++next_frame;
+        }
+        if (hop && hop->phase() == hopper::HopperRun::Phase::done) break;
+        if (t >= end_time) break;
+        if ((s & 255) == 0) {
+            char what[160];
+            const double frac = end_time < 1e299 ? std::min(1.0, t / end_time) : 0.0;
+            std::snprintf(what, sizeof what, "%s t = %.3f s, %zu particles, %zu frames", hop ? hop->phase_name() : "run", t,
+                          sim->particles().size(), sent);
+            progress.update(frac, what);
+        }
+    }
+    if (ok && still) {
+        if (!reached) {
+            queue.close();
+            worker.join();
+            progress.done();
+            std::cerr << "error: --at " << opt.at << ": the run ended at t = " << sim->time() << " s ("
+                      << (hop ? hop->phase_name() : "end_time") << ") before that time\n";
+            return 1;
+        }
+        const auto t1 = Clock::now();
+        ok = send();
+        t_snap += seconds_since(t1);
+        ++sent;
+    }
+    queue.close();
+    worker.join();
+    progress.done();
+    const double wall = seconds_since(t_start);
+    if (!res.error.empty()) {
+        std::cerr << "error: render: " << res.error << "\n";
+        return 1;
+    }
+    if (!opt.quiet) {
+        const double nf = double(std::max<std::size_t>(res.frames, 1));
+        if (still) std::fprintf(stderr, "wrote %s (t = %.4f s)\n", out.c_str(), sim->time());
+        else
+            std::fprintf(stderr, "wrote %zu frames (%dx%d) to %s%s%s\n", res.frames, width, height, out.c_str(),
+                         opt.movie.empty() ? "" : " and ", opt.movie.c_str());
+        std::fprintf(stderr,
+                     "time: %.1f s wall, simulation %.1f s, snapshots %.3f s; per frame (render thread): draw + read back %.1f ms "
+                     "(%.1f fps, %.0f particles), PNG %.1f ms, ffmpeg %.1f ms\n",
+                     wall, t_sim, t_snap, 1e3 * res.t_draw / nf, res.t_draw > 0 ? nf / res.t_draw : 0.0,
+                     double(res.particles) / nf, 1e3 * res.t_png / nf, 1e3 * res.t_movie / nf);
+    }
+    if (status != hopper::StepStatus::ok) {
+        std::cerr << "error: the run stopped at step " << sim->steps() << " (t = " << sim->time()
+                  << " s): the simulation diverged (non-finite values); frames up to then were written\n";
+        return 1;
+    }
+    return 0;
+}
+
+std::function<int()> add_render_commands(CLI::App& app) {
+    auto opt = std::make_shared<RenderOptions>();
+    auto* cmd = app.add_subcommand("render", "Run a scene and write rendered frames (PNG), an MP4 movie, or a still, off-screen (OSMesa)");
+    cmd->add_option("scene", opt->scene, "Scene file (TOML), e.g. assets/scenes/lab.toml")->required();
+    cmd->add_option("--out", opt->out, "Frame directory (frame_00000.png ...); with --at, the still's .png file")->required();
+    cmd->add_option("--colour,--color", opt->colour, "Colour field: " + field_names() + " (default velocity)");
+    cmd->add_option("--view", opt->view, "Camera: side (section through the axis), top, iso (default side)");
+    cmd->add_option("--size", opt->size, "Frame size WxH in pixels (default 1280x720)");
+    auto* every = cmd->add_option("--every", opt->every, "Simulated seconds between frames (default 1/fps: real time)");
+    cmd->add_option("--fps", opt->fps, "Movie frame rate (default 25)");
+    auto* movie = cmd->add_option("--movie", opt->movie, "Also write an H.264 MP4 through ffmpeg");
+    cmd->add_option("--set", opt->sets, "Override a scene key: --set key=value (repeatable); checked like the file")->take_all();
+    cmd->add_option("--threads", opt->threads, "Engine threads (default: the scene's simulation.threads, 0 = all hardware threads)");
+    cmd->add_option("--range", opt->range, "Fixed colour range lo,hi in the field's unit (default: automatic, robust percentiles of each frame)");
+    auto* at = cmd->add_option("--at", opt->at, "Write one still at this simulated time (--out is then the .png file)");
+    cmd->add_option("--cut", opt->cut, "Cut-away plane through the axis: auto (on for side and iso), on, off");
+    cmd->add_option("--samples", opt->samples, "Multisampling for smooth edges, 1 to 16 (default 4; 1: off)");
+    cmd->add_flag("--no-overlay", opt->no_overlay, "No text, plot or colour bar");
+    cmd->add_flag("--quiet", opt->quiet, "No progress output");
+    at->excludes(every);
+    at->excludes(movie);
+    return [cmd, opt]() -> int {
+        if (!*cmd) return -1;
+        return render_scene(*opt);
+    };
+}
+
+}  // namespace hopperapp

@@ -1,0 +1,41 @@
+// `hopperdem render`: runs a scene and writes frames (PNG), a movie (MP4 through ffmpeg) or a
+// still, rendered off-screen with OSMesa.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace CLI {
+class App;
+}
+
+namespace hopperapp {
+
+struct RenderOptions {
+    std::string scene;
+    std::string out;                 ///< frame directory; with --at, the still's file name
+    std::string colour = "velocity";
+    std::string view = "side";
+    std::string size = "1280x720";
+    double every = 0;                ///< simulated seconds between frames; 0: 1/fps
+    double fps = 25;
+    std::string movie;               ///< MP4 file; empty: none
+    std::vector<std::string> sets;
+    int threads = -1;                ///< -1: the scene's
+    std::string range;               ///< "lo,hi"; empty: automatic
+    double at = -1;                  ///< a still at this simulated time; < 0: frames
+    std::string cut = "auto";        ///< auto, on, off
+    int samples = 4;                 ///< multisampling (1: off)
+    bool no_overlay = false;
+    bool quiet = false;
+};
+
+/// Runs `hopperdem render`; returns the exit code (0 ok, 1 failure, 2 bad input).
+int render_scene(const RenderOptions& opt);
+
+/// Adds the `render` subcommand to `app`. The returned function, called after parsing,
+/// runs it and returns its exit code if `render` was chosen, or -1 if not.
+std::function<int()> add_render_commands(CLI::App& app);
+
+}  // namespace hopperapp
