@@ -233,8 +233,7 @@ void build_wall_list(const Particles& p, const std::vector<Wall>& walls, double 
     }
 }
 
-void transfer_history(const PairList& old, const std::vector<std::int64_t>& new_to_old,
-                      const std::vector<std::int64_t>& old_to_new, PairList& fresh) {
+void transfer_history(const PairList& old, const std::vector<std::int64_t>& new_to_old, PairList& fresh) {
     const std::size_t N = fresh.offset.size() - 1;
     fresh.hist.assign(fresh.j.size(), Vec3::Zero());
     if (old.hist.empty()) return;
@@ -247,7 +246,6 @@ void transfer_history(const PairList& old, const std::vector<std::int64_t>& new_
             if (old.j[k] == Index(oj)) { h = old.hist[k]; return true; }
         return false;
     };
-    (void)old_to_new;
     for (std::size_t i = 0; i < N; ++i) {
         const std::int64_t oi = to_old(Index(i));
         for (Index k = fresh.offset[i]; k < fresh.offset[i + 1]; ++k) {

@@ -127,8 +127,7 @@ void Simulation::refresh_forces() {
     compute_forces();
 }
 
-void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old,
-                         const std::vector<std::int64_t>& old_to_new) {
+void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old) {
     const auto t0 = Clock::now();
     const Domain& dom = model_.domain;
     const std::size_t N = p_.size();
@@ -159,7 +158,7 @@ void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old,
     WallList wfresh;
     build_wall_list(p_, model_.walls, skin_, *pool_, wfresh);
     if (parts_.tangential) {
-        transfer_history(pairs_, *map, old_to_new, fresh);
+        transfer_history(pairs_, *map, fresh);
         transfer_history(wlist_, *map, wfresh);
     }
     pairs_ = std::move(fresh);
@@ -177,7 +176,7 @@ void Simulation::remove_particles(const std::vector<char>& keep) {
     for (std::size_t i = 0; i < Nold; ++i)
         if (old_to_new[i] >= 0) new_to_old[old_to_new[i]] = std::int64_t(i);
     // Rebuild now so that the history follows the surviving particles.
-    rebuild(new_to_old, old_to_new);
+    rebuild(new_to_old);
 }
 
 void Simulation::open_gate(const std::string& name) {

@@ -109,8 +109,7 @@ public:
 
 private:
     void setup_constants();
-    void rebuild(const std::vector<std::int64_t>& new_to_old = {},
-                 const std::vector<std::int64_t>& old_to_new = {});
+    void rebuild(const std::vector<std::int64_t>& new_to_old = {});
     void compute_forces();
     template <bool Tang, bool Roll, bool Rec, bool Per, bool Clamp>
     void force_pass();
