@@ -36,7 +36,7 @@ std::size_t state_bytes(const hopper::Simulation& sim) {
 }  // namespace
 
 int bench_scene(const BenchOptions& opt) {
-    auto loaded = hopper::load_scene(opt.scene);
+    auto loaded = hopper::load_scene(opt.scene, opt.sets);
     if (auto* err = std::get_if<hopper::SceneError>(&loaded)) {
         std::cerr << "error: " << err->message << "\n";
         return 2;
@@ -100,6 +100,7 @@ int bench_scene(const BenchOptions& opt) {
     if (!opt.json.empty()) {
         nlohmann::ordered_json j;
         j["scene"] = opt.scene;
+        j["sets"] = opt.sets;
         j["ns_per_particle_step"] = ns;
         j["particles"] = n0;
         j["mean_particles"] = mean_particles;

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 namespace hopperapp {
 
@@ -9,6 +10,7 @@ struct BenchOptions {
     int threads = -1;
     long long steps = 15000;
     std::string json;
+    std::vector<std::string> sets;  ///< scene overrides, as for run
 };
 
 /// `hopperdem bench`: fills and settles the scene untimed, then times `steps` steps of

@@ -2,6 +2,7 @@
 // (divergence), 2 bad input.
 #include "bench_command.h"
 #include "run_command.h"
+#include "study_command.h"
 #ifdef HOPPER_WITH_RENDER
 #include "render/render_command.h"
 #endif
@@ -34,11 +35,22 @@ int main(int argc, char** argv) {
     bench_cmd->add_option("--threads", bench.threads, "Engine threads (0: all hardware threads)");
     bench_cmd->add_option("--steps", bench.steps, "Timed steps of discharge (default 15000)");
     bench_cmd->add_option("--json", bench.json, "Also write the figures to this JSON file");
+    bench_cmd->add_option("--set", bench.sets, "Override a scene key (repeatable), e.g. --set contact.particle_particle.rolling_friction=0")
+        ->take_all();
 
 #ifdef HOPPER_WITH_RENDER
     // `hopperdem render` (and later `gui`): registered by the render layer (app/render/).
     std::function<int()> render_main = hopperapp::add_render_commands(app);
 #endif
+
+    hopperapp::StudyOptions study;
+    auto* study_cmd = app.add_subcommand("study", "Run a study: error-vs-time SCENE (a ladder of cheaper settings against the finest)");
+    study_cmd->add_option("kind", study.kind, "Which study: error-vs-time")->required();
+    study_cmd->add_option("scene", study.scene, "Hopper scene, e.g. assets/scenes/ci-small.toml")->required();
+    study_cmd->add_option("--out", study.out, "Output directory (default runs/study-error-vs-time)");
+    study_cmd->add_option("--threads", study.threads, "Engine threads of each run");
+    study_cmd->add_option("--bed-height", study.bed_height, "The scene's bed height, for the shorter-bed rungs (m)");
+    study_cmd->add_option("--set", study.sets, "Override a scene key in every run (repeatable)")->take_all();
 
     auto* keys_cmd = app.add_subcommand("keys", "List every scene key with its unit, range and meaning (Markdown)");
 
@@ -50,6 +62,7 @@ int main(int argc, char** argv) {
     }
     if (*run_cmd) return hopperapp::run_scene(run);
     if (*bench_cmd) return hopperapp::bench_scene(bench);
+    if (*study_cmd) return hopperapp::study_error_vs_time(study);
 #ifdef HOPPER_WITH_RENDER
     if (render_main) {
         const int rc = render_main();

@@ -104,3 +104,14 @@ TEST(Hopper, SameSeedSameFill) {
     auto c = make_run(l2);
     EXPECT_NE(a->sim().state_hash(), c->sim().state_hash());
 }
+
+// A first batch sized too small (packing guess 0.45 instead of about 0.58) is topped up by
+// further batches above the bed until the target height is reached.
+TEST(Hopper, ShortFillIsToppedUpInBatches) {
+    auto l = load_ci_small({"fill.packing_guess=0.45"});
+    auto run = make_run(l);
+    while (run->phase() == HopperRun::Phase::filling) ASSERT_EQ(run->advance(), StepStatus::ok);
+    const auto r = run->results();
+    EXPECT_NE(run->log().find("added a batch"), std::string::npos) << run->log();
+    EXPECT_NEAR(r.bed_height, l.scene.fill.bed_height, 0.006) << run->log();
+}

@@ -92,10 +92,22 @@ HopperRun::HopperRun(const Model& base, const HopperSpec& hopper, const PsdSpec&
     }
     std::sort(d.begin(), d.end(), std::greater<>());
     // Random sequential placement of the whole batch, largest first, from just above the outlet.
+    Particles P;
+    const double z_hi = place(d, 0.0, std::max(region + hc, 4 * d.front()), 1e3, P);
+    // The cylinder reaches well above the placement region: with e = 0.99 small particles splash
+    // up to several times the bed height when the large ones land. At least 0.6 m, like the seed's.
+    top_ = hopper_.cylinder_top > 0 ? hopper_.cylinder_top : std::max({0.6, 1.5 * z_hi + 0.1, 1.3 * target_h + 0.1});
+    auto walls = hopper_walls(hopper_, top_);
+    model.walls.insert(model.walls.begin(), walls.begin(), walls.end());
+    sim_ = std::make_unique<Simulation>(std::move(model), std::move(P));
+}
+
+double HopperRun::place(const std::vector<double>& d, double z_lo, double z_hi, double z_cap, Particles& P) {
+    const double R = 0.5 * hopper_.cylinder_diameter, hc = hopper_.cone_height();
     const double gap = 0.02 * psd_.mean_diameter;
     const double dmax = d.front();
-    Particles P;
-    P.reserve(d.size());
+    const std::size_t first = P.size();
+    P.reserve(first + d.size());
     const double cell = dmax + gap;
     std::unordered_map<std::int64_t, std::vector<Index>> grid;
     auto key = [&](int x, int y, int z) { return (std::int64_t(x + 512) << 42) | (std::int64_t(y + 512) << 21) | std::int64_t(z + 8); };
@@ -103,17 +115,15 @@ HopperRun::HopperRun(const Model& base, const HopperSpec& hopper, const PsdSpec&
     std::uniform_real_distribution<double> u(0, 1);
     const double tan_a = std::tan(deg2rad(hopper_.cone_angle_deg)), cos_a = std::cos(deg2rad(hopper_.cone_angle_deg));
     const double r0 = 0.5 * hopper_.outlet_diameter;
-    double z_lo = 0.0, z_hi = std::max(region + hc, 4 * dmax);
     // Exact clearance from the walls (the cone near its junction with the cylinder is closer
     // than the radial bound suggests).
     const auto check_walls = hopper_walls(hopper_, 1e3);
     for (double di : d) {
         const double ri = 0.5 * di;
-        for (int attempt = 0;; ++attempt) {
-            if (attempt > 0 && attempt % 200 == 0) z_hi += 2 * dmax;  // grow the region when crowded
+        for (int attempt = 0; attempt < 100000; ++attempt) {
+            if (attempt > 0 && attempt % 200 == 0) z_hi = std::min(z_cap, z_hi + 2 * dmax);  // grow when crowded
             const double z = z_lo + ri + u(rng_) * std::max(0.0, z_hi - z_lo - 2 * ri);
             double rho_max = z >= hc ? R - ri - gap : (r0 + z * tan_a) - (ri + gap) / cos_a;
-            // keep clear of the top of the cone where the two walls meet
             if (z < hc) rho_max = std::min(rho_max, R - ri - gap);
             if (rho_max <= 0) continue;
             const double rr = rho_max * std::sqrt(u(rng_)), ph = 2 * kPi * u(rng_);
@@ -138,16 +148,11 @@ HopperRun::HopperRun(const Model& base, const HopperSpec& hopper, const PsdSpec&
             break;
         }
     }
-    // The cylinder reaches well above the placement region: with e = 0.99 small particles splash
-    // up to several times the bed height when the large ones land. At least 0.6 m, like the seed's.
-    top_ = hopper_.cylinder_top > 0 ? hopper_.cylinder_top : std::max({0.6, 1.5 * z_hi + 0.1, 1.3 * target_h + 0.1});
-    auto walls = hopper_walls(hopper_, top_);
-    model.walls.insert(model.walls.begin(), walls.begin(), walls.end());
-    sim_ = std::make_unique<Simulation>(std::move(model), std::move(P));
     ++batches_;
     std::ostringstream o;
-    o << "fill: batch " << batches_ << " of " << d.size() << " particles placed in z = [0, " << z_hi << "] m\n";
+    o << "fill: batch " << batches_ << " of " << P.size() - first << " particles placed in z = [" << z_lo << ", " << z_hi << "] m\n";
     log_ += o.str();
+    return z_hi;
 }
 
 const char* HopperRun::phase_name() const {
@@ -299,6 +304,24 @@ StepStatus HopperRun::advance() {
                     cut_done_ = true;
                     o << "fill: t = " << sim_->time() << " s: bed " << h << " m, removed " << cut
                       << " particles above " << fill_.bed_height << " m\n";
+                } else if (fill_.bed_height > 0 && !cut_done_ && h < fill_.bed_height - dm && batches_ < 8) {
+                    // Short of the target: another batch above the bed, sized by the deficit.
+                    const double R = 0.5 * hopper_.cylinder_diameter;
+                    const double solid = phi * kPi * R * R * (fill_.bed_height - h) * 1.04;
+                    std::vector<double> d;
+                    double acc = 0;
+                    while (acc < solid) {
+                        for (double x : sample_psd(psd_, 256, rng_)) { if (acc >= solid) break; d.push_back(x); acc += sphere_volume(x); }
+                    }
+                    std::sort(d.begin(), d.end(), std::greater<>());
+                    double ztop = 0;
+                    const auto& p = sim_->particles();
+                    for (std::size_t i = 0; i < p.size(); ++i) ztop = std::max(ztop, p.x[i].z() + p.radius[i]);
+                    const double z_lo = ztop + 0.02 * dm;
+                    const double region = solid / fill_.placement_packing / (kPi * R * R);
+                    place(d, z_lo, z_lo + std::max(region, 2 * d.front()), top_ - d.front(), sim_->mutable_particles());
+                    sim_->refresh_forces();
+                    o << "fill: t = " << sim_->time() << " s: bed " << h << " m is short of " << fill_.bed_height << " m: added a batch\n";
                 } else {
                     settled_time_ = sim_->time();
                     settled_.bed_height = h;

@@ -220,7 +220,7 @@ std::vector<ParamSpec> make_specs() {
     wreal("scale", "-", 0, 1e6, "mesh: factor from the file's units to metres (0.001 for millimetres).", {"mesh"}, &WallSpec::scale, true);
     wvec("offset", "m", "mesh: shift applied after scaling.", {"mesh"}, &WallSpec::offset, "[0, 0, 0]");
     {
-        auto& s = b.add("walls.*.outlet", ParamType::boolean, "-", "annulus: particles leave the domain through its hole (counted as discharged).", "false");
+        auto& s = b.add("walls.*.outlet", ParamType::boolean, "-", "annulus: marks its hole as an outlet (for the renderer and outputs; the [hopper] scenario builds, counts and removes its own outlet).", "false");
         s.wall_types = {"annulus"};
         s.apply = [](Scene& sc, const std::string& n, const ParamValue& v) { wall_slot(sc, n).outlet = std::get<bool>(v); wall_slot(sc, n).given.insert("outlet"); };
         auto& f = b.add("walls.*.file", ParamType::string, "-", "mesh: path of an ASCII or binary STL file, relative to the scene file.", "");

@@ -10,8 +10,16 @@
 namespace hopper {
 
 namespace {
-constexpr int kSpin = 4000;  // pause iterations before sleeping (tens of microseconds)
+// Waiting: a few pause iterations (the next loop of a step usually starts within microseconds),
+// then yields (so that an oversubscribed machine, e.g. two test programs on two cores, gives the
+// core to whoever has work), then sleep on the condition variable.
+constexpr int kPause = 200;
+constexpr int kSpin = 2000;
+inline void backoff(int k) {
+    if (k < kPause) HOPPER_PAUSE();
+    else std::this_thread::yield();
 }
+}  // namespace
 
 ThreadPool::ThreadPool(int threads) : n_(threads < 1 ? 1 : threads) {
     for (int t = 1; t < n_; ++t) threads_.emplace_back([this, t] { worker(t); });
@@ -37,7 +45,7 @@ void ThreadPool::run(const std::function<void(int)>& fn) {
         start_cv_.notify_all();
     }
     fn(0);
-    for (int k = 0; k < kSpin && pending_.load(std::memory_order_acquire) != 0; ++k) HOPPER_PAUSE();
+    for (int k = 0; k < kSpin && pending_.load(std::memory_order_acquire) != 0; ++k) backoff(k);
     if (pending_.load(std::memory_order_acquire) != 0) {
         std::unique_lock<std::mutex> lk(m_);
         done_cv_.wait(lk, [this] { return pending_.load() == 0; });
@@ -48,7 +56,7 @@ void ThreadPool::worker(int tid) {
     std::size_t seen = 0;
     for (;;) {
         int k = 0;
-        while (generation_.load(std::memory_order_acquire) == seen && k < kSpin) { HOPPER_PAUSE(); ++k; }
+        while (generation_.load(std::memory_order_acquire) == seen && k < kSpin) { backoff(k); ++k; }
         if (generation_.load() == seen) {
             std::unique_lock<std::mutex> lk(m_);
             sleepers_.fetch_add(1);

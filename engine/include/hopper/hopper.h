@@ -112,6 +112,9 @@ public:
     const StepReport& report() const { return report_.status != StepStatus::ok ? report_ : sim_->report(); }
 
 private:
+    /// Random sequential placement of diameters d (sorted, largest first) in z = [z_lo, z_hi],
+    /// growing z_hi up to z_cap when crowded; appends to P. Returns the final z_hi.
+    double place(const std::vector<double>& d, double z_lo, double z_hi, double z_cap, Particles& P);
     bool settled() const;
     double measure_bed(double& packing) const;
     void remove_out();

@@ -1,0 +1,22 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace hopperapp {
+
+struct StudyOptions {
+    std::string kind;           ///< "error-vs-time"
+    std::string scene;
+    std::string out;
+    int threads = -1;
+    double bed_height = 0.06;   ///< the scene's fill.bed_height, for the shorter-bed rungs (unit: m)
+    std::vector<std::string> sets;
+};
+
+/// `hopperdem study error-vs-time SCENE`: runs a ladder of cheaper settings against the finest
+/// (half the seed's dt) and tabulates the error in discharge rate, bulk density and discharge
+/// time against wall time. Returns the exit code.
+int study_error_vs_time(const StudyOptions& opt);
+
+}  // namespace hopperapp
