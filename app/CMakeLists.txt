@@ -5,6 +5,7 @@ add_executable(hopperdem
   main.cpp
   run_command.cpp
   bench_command.cpp
+  study_command.cpp
 )
 target_link_libraries(hopperdem PRIVATE engine_scene CLI11::CLI11 nlohmann_json::nlohmann_json)
 

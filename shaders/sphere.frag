@@ -1,4 +1,5 @@
 #version 330 core
+#extension GL_ARB_conservative_depth : enable
 // Ray-sphere intersection per fragment: discard outside the silhouette, write the true depth
 // of the hit point (so spheres cut each other correctly), light with ambient + Lambert +
 // Blinn-Phong specular. The lighting constants are the renderer's (render/renderer.h).
@@ -20,6 +21,9 @@ uniform float u_shininess;
 uniform bool u_aa;
 
 out vec4 frag_colour;
+#ifdef GL_ARB_conservative_depth
+layout(depth_greater) out float gl_FragDepth;
+#endif
 
 void main() {
     vec3 ro = u_ortho ? vec3(v_pos.xy, 0.0) : vec3(0.0);

@@ -1,8 +1,10 @@
 #version 330 core
 // Ray-cast sphere impostors: one instanced quad per particle. The quad lies in the plane
-// through the sphere's centre, perpendicular to the line of sight, just large enough to hold
-// the sphere's silhouette (under perspective: r d / sqrt(d^2 - r^2)); sphere.frag intersects
-// the view ray with the exact sphere.
+// tangent to the sphere at its point nearest the eye (perpendicular to the line of sight to the
+// centre), just large enough to hold the silhouette: under perspective, at distance d - r from
+// the eye, a half-size of (d - r) r / sqrt(d^2 - r^2); plus a pixel for the smoothed edge.
+// Every point of the sphere lies behind the quad, so the depth sphere.frag writes is never
+// nearer than the quad's (depth_greater). sphere.frag intersects the view ray with the sphere.
 layout(location = 0) in vec2 corner;         // per vertex: (-1,-1) (1,-1) (-1,1) (1,1)
 layout(location = 1) in vec4 centre_radius;  // per instance: world centre (m), radius (m)
 layout(location = 2) in vec4 colour;         // per instance: sRGB, unorm8
@@ -29,14 +31,15 @@ void main() {
     vec3 C = (u_view * vec4(c, 1.0)).xyz;
     vec3 pos;
     if (u_ortho) {
-        pos = C + vec3(corner * (r + u_pixel), 0.0);  // one pixel of room for the smoothed edge
+        pos = C + vec3(corner * (r + u_pixel), r);  // in front; one pixel of room for the smoothed edge
     } else {
         float d = length(C);
         vec3 w = C / d;
         vec3 u = normalize(cross(abs(w.y) < 0.99 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0), w));
         vec3 v = cross(w, u);
-        float s = r * d / sqrt(max(d * d - r * r, 1e-12 * d * d)) + u_pixel * d;
-        pos = C + s * (corner.x * u + corner.y * v);
+        float f = max(d - r, 1e-6 * d);  // the tangent plane at the sphere's nearest point
+        float s = f * r / sqrt(max(d * d - r * r, 1e-12 * d * d)) + u_pixel * f;
+        pos = C - r * w + s * (corner.x * u + corner.y * v);
     }
     v_pos = pos;
     v_centre = C;

@@ -12,6 +12,7 @@
 #include "render/snapshot.h"
 
 #include "hopper/hopper.h"
+#include "hopper/scene.h"
 
 #include <gtest/gtest.h>
 
@@ -447,18 +448,64 @@ TEST(RenderPerf, DISABLED_SyntheticBeds1280x720) {
                 ctx->read_rgb(img);
             }
             const int frames = n > 100000 ? 5 : 10;
+            double t_submit = 0, t_total = 0;
+            for (int k = 0; k < frames; ++k) {
+                const auto t0 = std::chrono::steady_clock::now();
+                frame.render(snap);  // colours, upload, draw calls (GL work queued)
+                const auto t1 = std::chrono::steady_clock::now();
+                ctx->read_rgb(img);  // glFinish: the rasterisation completes, then the copy out
+                const auto t2 = std::chrono::steady_clock::now();
+                t_submit += std::chrono::duration<double>(t1 - t0).count();
+                t_total += std::chrono::duration<double>(t2 - t0).count();
+            }
+            const double s = t_total / frames;
+            std::printf("RenderPerf: %zu particles (bed %.3f m), %dx%d, samples %d: %.1f ms per frame (%.1f ms until the draw calls "
+                        "return), %.2f fps\n",
+                        n, height, W, H, samples, 1e3 * s, 1e3 * t_submit / frames, 1 / s);
+            if (samples == 4) {
+                std::string err;
+                write_png((fs::temp_directory_path() / ("hopperdem_perf_" + std::to_string(n) + ".png")).string(), W, H, img, err);
+            }
+        }
+    }
+}
+
+// The lab scene's own particles and walls (assets/scenes/lab.toml: 20,056 particles of its PSD,
+// placed by HopperRun in the loose fill region, before any step) at 1280x720, side view.
+TEST(RenderPerf, DISABLED_LabScene1280x720) {
+    auto loaded = hopper::load_scene(std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/lab.toml");
+    ASSERT_TRUE(std::holds_alternative<hopper::Scene>(loaded));
+    const auto& scene = std::get<hopper::Scene>(loaded);
+    hopper::Model model;
+    hopper::Particles particles;
+    ASSERT_FALSE(hopper::build_model(scene, model, particles));
+    model.threads = 1;
+    hopper::HopperRun run(model, scene.hopper, scene.psd, scene.fill, scene.discharge, std::uint64_t(scene.seed));
+    const int W = 1280, H = 720;
+    auto ctx = OsMesaContext::create_current(W, H);
+    {
+        const ColourField field = ColourField::diameter;
+        Snapshot snap;
+        take_snapshot(run.sim(), &run, field, scene.name, snap);
+        snap.remove_below = scene.discharge.remove_below;
+        for (const int samples : {4, 1}) {
+            FrameSettings settings;
+            settings.samples = samples;
+            FrameRenderer frame(*ctx, settings);
+            std::vector<std::uint8_t> img;
+            for (int k = 0; k < 2; ++k) {
+                frame.render(snap);
+                ctx->read_rgb(img);
+            }
+            const int frames = 10;
             const auto t0 = std::chrono::steady_clock::now();
             for (int k = 0; k < frames; ++k) {
                 frame.render(snap);
                 ctx->read_rgb(img);
             }
-            const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / frames;
-            std::printf("RenderPerf: %zu particles (bed %.3f m), %dx%d, samples %d: %.1f ms per frame, %.2f fps\n", n, height, W,
-                        H, samples, 1e3 * s, 1 / s);
-            if (samples == 4) {
-                std::string err;
-                write_png((fs::temp_directory_path() / ("hopperdem_perf_" + std::to_string(n) + ".png")).string(), W, H, img, err);
-            }
+            const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / frames;
+            std::printf("RenderPerf: lab scene, %zu particles, %s, %dx%d, samples %d: %.1f ms per frame, %.2f fps\n", snap.size(),
+                        field_info(field).name, W, H, samples, 1e3 * sec, 1 / sec);
         }
     }
 }

@@ -63,7 +63,7 @@ void throw_at(std::vector<Wall> walls, const std::vector<Vec3>& starts, const st
         p.add(starts[k], 5.0 * dirs[k].normalized(), Vec3::Zero(), 0.005, kSoft.density, 0, std::uint32_t(k));
     hopper::Simulation sim(model, p);
     for (int s = 0; s < 3000; ++s) {
-        ASSERT_EQ(sim.step(), hopper::StepStatus::ok) << what;
+        ASSERT_EQ(sim.step(), hopper::StepStatus::ok) << what << ": " << sim.report().cause << " particle " << sim.report().particle << " step " << s;
         for (std::size_t i = 0; i < sim.particles().size(); ++i)
             ASSERT_TRUE(inside(sim.particles().x[i])) << what << ": particle " << i << " passed through at step " << s;
     }
@@ -139,7 +139,8 @@ TEST(Walls, NothingPassesThroughMeshWalls) {
     std::vector<Vec3> starts, dirs;
     for (const Vec3& d : {Vec3(1, 0, 0), Vec3(0, -1, 0), Vec3(0, 0, 1), Vec3(1, 1, 0), Vec3(1, -1, 1),
                           Vec3(-1, -1, -1), Vec3(1, 0.999, 0.2), Vec3(0.3, 0.3, -1)}) {
-        starts.push_back(Vec3::Zero() + 0.02 * d.normalized());
+        // Start radii differ so that no two starting spheres overlap.
+        starts.push_back((0.01 + 0.003 * double(starts.size())) * d.normalized());
         dirs.push_back(d);
     }
     auto inside = [&](const Vec3& x) { return (x.array() > lo.array()).all() && (x.array() < hi.array()).all(); };

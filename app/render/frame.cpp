@@ -85,7 +85,7 @@ Box FrameRenderer::frame_box(const Snapshot& snap) {
         }
     }
     if (box.empty) box.add(Eigen::Vector3f::Zero());
-    if (snap.remove_below > 0) box.add(Eigen::Vector3f(box.centre().x(), box.centre().y(), box.lo.z() - float(snap.remove_below) * 0.6f));
+    if (snap.remove_below > 0) box.add(Eigen::Vector3f(box.centre().x(), box.centre().y(), box.lo.z() - float(snap.remove_below) * 0.5f));
     const float size = std::max((box.hi - box.lo).maxCoeff(), 1e-3f);
     for (int k = 0; k < 3; ++k)
         if (box.hi[k] - box.lo[k] < 1e-3f * size) {
@@ -128,25 +128,16 @@ void FrameRenderer::render(const Snapshot& snap) {
     const auto sz = context_.size();
     const int W = sz.width, H = sz.height;
     const float aspect = float(W) / float(std::max(H, 1));
-    if (!camera_) {
-        const float x0 = overlay_ ? Overlay::info_panel_fraction() : 0.0f;
-        const float x1 = overlay_ ? Overlay::bar_panel_fraction() : 1.0f;
-        camera_ = Camera::named(settings_.view, frame_box(snap), aspect, x0, x1);
+    if (!camera_ || !std::isfinite(wall_top_)) {
+        const Box box = frame_box(snap);
+        wall_top_ = box.hi.z() + 0.03f * (box.hi.z() - box.lo.z());
+        if (!camera_) {
+            const float x0 = overlay_ ? overlay_->info_panel_fraction(W) : 0.0f;
+            const float x1 = overlay_ ? overlay_->bar_panel_fraction(W) : 1.0f;
+            camera_ = Camera::named(settings_.view, box, aspect, x0, x1);
+        }
     }
     const Camera& cam = *camera_;
-
-    // Colours.
-    range_ = colour_range(snap.value, snap.field, settings_.range);
-    const Colormap map = field_colormap(snap.field);
-    const double span = range_.hi - range_.lo;
-    instances_.resize(snap.size());
-    for (std::size_t i = 0; i < snap.size(); ++i) {
-        const auto& c = snap.centre[i];
-        const float t = span > 0 ? float((double(snap.value[i]) - range_.lo) / span) : 0.5f;
-        const auto rgb = colormap8(map, t);
-        instances_[i] = {c[0], c[1], c[2], snap.radius[i], {rgb[0], rgb[1], rgb[2], 255}};
-    }
-    scene_->set_spheres(instances_);
 
     // Cut-away plane through the hopper axis (the first axisymmetric wall's), else the target.
     Eigen::Vector3f axis_point = cam.target;
@@ -162,13 +153,32 @@ void FrameRenderer::render(const Snapshot& snap) {
     opt.cut = cut_active_;
     if (!cut_active_) section.setZero();
 
+    // Colours; the particles the cut hides are left out here already (the shader would drop
+    // them too, after their vertices had been processed).
+    range_ = colour_range(snap.value, snap.field, settings_.range);
+    const Colormap map = field_colormap(snap.field);
+    const double span = range_.hi - range_.lo;
+    const float inv_span = span > 0 ? float(1.0 / span) : 0.0f, lo = float(range_.lo);
+    const auto& cp = opt.cut_plane;
+    instances_.resize(snap.size());
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < snap.size(); ++i) {
+        const auto& c = snap.centre[i];
+        if (cut_active_ && cp[0] * c[0] + cp[1] * c[1] + cp[2] * c[2] + cp[3] < 0) continue;
+        const float t = span > 0 ? (snap.value[i] - lo) * inv_span : 0.5f;
+        const auto rgb = colormap8(map, t);
+        instances_[n++] = {c[0], c[1], c[2], snap.radius[i], {rgb[0], rgb[1], rgb[2], 255}};
+    }
+    instances_.resize(n);
+    scene_->set_spheres(instances_);
+
     std::string sig;
     for (const auto& w : snap.walls) sig += w.name + (w.enabled ? "+" : "-");
     char buf[96];
     std::snprintf(buf, sizeof buf, "|%.4f,%.4f,%.4f", double(section.x()), double(section.y()), double(section.z()));
     sig += buf;
     if (sig != wall_signature_) {
-        scene_->set_walls(build_wall_geometry(snap.walls, section));
+        scene_->set_walls(build_wall_geometry(snap.walls, section, 96, wall_top_));
         wall_signature_ = sig;
     }
 

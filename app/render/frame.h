@@ -10,6 +10,7 @@
 #include "render/renderer.h"
 #include "render/snapshot.h"
 
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -61,6 +62,7 @@ private:
     bool cut_active_ = false;
     std::vector<SphereInstance> instances_;
     std::string wall_signature_;
+    float wall_top_ = std::numeric_limits<float>::infinity();  ///< walls drawn up to this z
     unsigned fbo_ = 0, colour_rb_ = 0, depth_rb_ = 0;
     int fbo_w_ = 0, fbo_h_ = 0, fbo_samples_ = 0;
 };

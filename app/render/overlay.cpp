@@ -114,7 +114,8 @@ void Overlay::build(const Snapshot& snap, const ColourRange& range, int width, i
     ImGui::Text("hopperdem  -  %s", snap.scene.c_str());
     if (!caption_.empty()) ImGui::TextDisabled("%s", caption_.c_str());
     ImGui::Separator();
-    ImGui::Text("t = %.3f s", snap.time);
+    if (snap.time == 0 || snap.time >= 0.1) ImGui::Text("t = %.3f s", snap.time);
+    else ImGui::Text("t = %.4g s", snap.time);  // short scenes (two spheres: microseconds)
     if (snap.hopper) {
         ImGui::SameLine();
         if (snap.phase == "discharging" || snap.phase == "done")
@@ -160,7 +161,8 @@ void Overlay::build(const Snapshot& snap, const ColourRange& range, int width, i
     }
     const float fh = ImGui::GetFontSize();
     ImGui::Dummy(ImVec2(0, 0.3f * fh));
-    const ImVec2 p = ImGui::GetCursorScreenPos();
+    ImVec2 p = ImGui::GetCursorScreenPos();
+    p.x += 6 * s;  // room for the tick marks
     ImDrawList* dl = ImGui::GetWindowDrawList();
     const int segs = 64;
     for (int k = 0; k < segs; ++k) {
@@ -172,10 +174,12 @@ void Overlay::build(const Snapshot& snap, const ColourRange& range, int width, i
     bar_ = {p.x, p.y, p.x + bar_w, p.y + bar_h};
     for (int k = 0; k < ticks; ++k) {
         const float y = p.y + bar_h * float(k) / float(ticks - 1);
-        dl->AddLine(ImVec2(p.x + bar_w, y), ImVec2(p.x + bar_w + 5 * s, y), IM_COL32(230, 230, 235, 255), 1.0f);
-        dl->AddText(ImVec2(p.x + bar_w + 8 * s, y - 0.5f * fh), IM_COL32(235, 235, 240, 255), tick_txt[k].c_str());
+        // Tick marks on the left of the bar, labels on the right (a mark beside a label would
+        // read as a minus sign).
+        dl->AddLine(ImVec2(p.x - 5 * s, y), ImVec2(p.x, y), IM_COL32(230, 230, 235, 255), 1.0f);
+        dl->AddText(ImVec2(p.x + bar_w + 6 * s, y - 0.5f * fh), IM_COL32(235, 235, 240, 255), tick_txt[k].c_str());
     }
-    ImGui::Dummy(ImVec2(bar_w + 10 * s + label_w, bar_h + 0.5f * fh));
+    ImGui::Dummy(ImVec2(6 * s + bar_w + 8 * s + label_w, bar_h + 0.5f * fh));
     ImGui::TextDisabled("%s", range.automatic ? (fi.is_signed ? "auto: +-p99 of |value|" : "auto: p1 to p99") : "fixed (--range)");
     ImGui::End();
     ImGui::Render();

@@ -5,6 +5,7 @@
 
 #include "render/snapshot.h"
 
+#include <algorithm>
 #include <memory>
 #include <string>
 
@@ -36,10 +37,10 @@ public:
     /// The colour bar's gradient in the last frame: its top shows the colormap at 1 (range
     /// hi), its bottom at 0 (range lo).
     PixelRect colour_bar() const { return bar_; }
-    /// Left edge of the colour bar's panel (pixels): the scene is framed to its left.
-    static float bar_panel_fraction() { return 0.86f; }
-    /// Right edge of the info panel as a fraction of the width.
-    static float info_panel_fraction() { return 0.24f; }
+    /// Right edge of the info panel and left edge of the colour bar's panel, as fractions of
+    /// a frame of this width (estimates before the first frame): the scene is framed between.
+    float info_panel_fraction(int width) const { return std::min(0.4f, 372 * scale_ / float(std::max(width, 1))); }
+    float bar_panel_fraction(int width) const { return std::max(0.6f, 1.0f - 150 * scale_ / float(std::max(width, 1))); }
     float font_size() const { return font_px_; }
 
 private:

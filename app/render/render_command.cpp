@@ -303,7 +303,12 @@ int render_scene(const RenderOptions& opt) {
         if (t >= end_time) break;
         if ((s & 255) == 0) {
             char what[160];
-            const double frac = end_time < 1e299 ? std::min(1.0, t / end_time) : 0.0;
+            double frac = end_time < 1e299 ? std::min(1.0, t / end_time) : 0.0;
+            if (hop && end_time >= 1e299 && hop->phase() != hopper::HopperRun::Phase::filling) {
+                const auto& ser = hop->series();  // as `hopperdem run`: the share of the bed that has left
+                const double filled = double(hop->results().particles_filled);
+                frac = filled > 0 && !ser.empty() ? 1.0 - double(ser.back().remaining) / filled : 0.0;
+            }
             std::snprintf(what, sizeof what, "%s t = %.3f s, %zu particles, %zu frames", hop ? hop->phase_name() : "run", t,
                           sim->particles().size(), sent);
             progress.update(frac, what);

@@ -35,7 +35,8 @@ std::array<float, 3> Lighting::lit_colour(const std::array<float, 3>& rgb, const
     return out;
 }
 
-WallGeometry build_wall_geometry(const std::vector<hopper::Wall>& walls, const Eigen::Vector3f& section_dir, int segments) {
+WallGeometry build_wall_geometry(const std::vector<hopper::Wall>& walls, const Eigen::Vector3f& section_dir, int segments,
+                                 float z_max) {
     WallGeometry g;
     const int n = std::max(segments, 8);
     for (const auto& w : walls) {
@@ -46,7 +47,16 @@ WallGeometry build_wall_geometry(const std::vector<hopper::Wall>& walls, const E
                 const auto& a = w.axi;
                 const Eigen::Vector3f o = to_f(a.origin), ax = to_f(a.axis).normalized();
                 const Eigen::Vector3f e1 = to_f(a.axis.unitOrthogonal()).normalized(), e2 = ax.cross(e1);
-                const float r0 = float(a.rho0), h0 = float(a.h0), r1 = float(a.rho1), h1 = float(a.h1);
+                float r0 = float(a.rho0), h0 = float(a.h0), r1 = float(a.rho1), h1 = float(a.h1);
+                if (ax.z() > 0.999f && std::isfinite(z_max)) {  // cut off above z_max
+                    const float h_max = (z_max - o.z()) / ax.z();
+                    if (h0 > h_max && h1 > h_max) break;
+                    if (h0 > h_max || h1 > h_max) {
+                        const float f = (h_max - h0) / (h1 - h0);
+                        const float rc = r0 + f * (r1 - r0);
+                        if (h0 > h_max) { r0 = rc; h0 = h_max; } else { r1 = rc; h1 = h_max; }
+                    }
+                }
                 // Meridian normal: perpendicular to the segment (d_rho, d_h) in the (rho, h) plane.
                 Eigen::Vector2f mn(h1 - h0, -(r1 - r0));
                 if (mn.norm() < 1e-12f) break;

@@ -9,6 +9,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -46,9 +47,10 @@ struct WallGeometry {
 /// `segments` sectors, with outline circles at every rim; rectangles and meshes as they are;
 /// infinite planes and disabled walls (an opened gate) are left out. With a section direction
 /// (a unit vector across the cut plane, horizontal), the meridian lines where the cut plane
-/// meets each axisymmetric wall are added too.
+/// meets each axisymmetric wall are added too. Axisymmetric walls about +z are cut off above
+/// z_max (a hopper's cylinder reaches far above the bed), with a rim line there.
 WallGeometry build_wall_geometry(const std::vector<hopper::Wall>& walls, const Eigen::Vector3f& section_dir,
-                                 int segments = 96);
+                                 int segments = 96, float z_max = std::numeric_limits<float>::infinity());
 
 /// A cut-away plane (n, d): particles and walls with n.x + d < 0 are hidden.
 using Plane4 = std::array<float, 4>;
