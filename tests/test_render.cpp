@@ -6,6 +6,7 @@
 #include "render/camera.h"
 #include "render/colormap.h"
 #include "render/frame.h"
+#include "render/glfw_context.h"
 #include "render/image_io.h"
 #include "render/osmesa_context.h"
 #include "render/renderer.h"
@@ -15,6 +16,9 @@
 #include "hopper/scene.h"
 
 #include <gtest/gtest.h>
+
+#include <csignal>
+#include <thread>
 
 #include <chrono>
 #include <cmath>
@@ -507,5 +511,43 @@ TEST(RenderPerf, DISABLED_LabScene1280x720) {
             std::printf("RenderPerf: lab scene, %zu particles, %s, %dx%d, samples %d: %.1f ms per frame, %.2f fps\n", snap.size(),
                         field_info(field).name, W, H, samples, 1e3 * sec, 1 / sec);
         }
+    }
+}
+
+// The same render layer in a GLFW window (the GUI's context): the sphere covers its analytic
+// disc there too. Needs a display: without DISPLAY the test starts its own Xvfb.
+TEST(RenderGlfw, WindowContextDrawsTheSameSphere) {
+    int xvfb_pid = 0;
+    if (!std::getenv("DISPLAY")) {
+        if (std::system("command -v Xvfb > /dev/null") != 0) GTEST_SKIP() << "no DISPLAY and no Xvfb";
+        const std::string cmd = "Xvfb :97 -screen 0 320x240x24 -nolisten tcp > /dev/null 2>&1 & echo $! > /tmp/hopperdem_xvfb.pid";
+        ASSERT_EQ(std::system(cmd.c_str()), 0);
+        std::ifstream("/tmp/hopperdem_xvfb.pid") >> xvfb_pid;
+        setenv("DISPLAY", ":97", 1);
+        std::this_thread::sleep_for(std::chrono::milliseconds(700));
+    }
+    {
+        auto ctx = hopperapp::GlfwContext::create_current(kW, kH, "hopperdem test", false);
+        ASSERT_EQ(ctx->size().width, kW);
+        SceneRenderer scene;
+        const float r = 0.3f, cx = 0.2f, cz = -0.1f;
+        scene.set_spheres({sphere(cx, 0.0f, cz, r, 200, 80, 40)});
+        scene.set_walls({});
+        DrawOptions opt;
+        opt.background = kBackground;
+        scene.draw(ortho_camera(), kW, kH, opt);
+        std::vector<std::uint8_t> img;
+        ASSERT_TRUE(ctx->read_rgb(img));
+        std::size_t covered = 0;
+        for (int y = 0; y < kH; ++y)
+            for (int x = 0; x < kW; ++x) covered += is_background(at(img, x, y)) ? 0 : 1;
+        const double r_px = r * kH / 2.0, area = 3.14159265358979 * r_px * r_px;
+        EXPECT_NEAR(double(covered) / area, 1.0, 0.01) << covered << " px covered, disc area " << area;
+        const auto [px, py] = pixel_of(cx, cz);
+        EXPECT_FALSE(is_background(at(img, px, py)));
+    }
+    if (xvfb_pid > 0) {
+        kill(xvfb_pid, SIGTERM);
+        unsetenv("DISPLAY");
     }
 }
