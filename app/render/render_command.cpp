@@ -152,8 +152,6 @@ int render_scene(const RenderOptions& opt) {
     // --- check the options (nothing is written before all of them pass) ---
     const auto field = parse_field(opt.colour);
     if (!field) return bad("--colour " + opt.colour + ": unknown field; allowed: " + field_names());
-    const auto view = parse_view(opt.view);
-    if (!view) return bad("--view " + opt.view + ": unknown view; allowed: " + view_names());
     int width = 0, height = 0;
     if (!parse_size(opt.size, width, height) || width < 16 || height < 16 || width > 8192 || height > 8192)
         return bad("--size " + opt.size + ": expected WxH with 16 <= W, H <= 8192, e.g. --size 1280x720");
@@ -183,6 +181,10 @@ int render_scene(const RenderOptions& opt) {
     auto loaded = hopper::load_scene(opt.scene, opt.sets);
     if (auto* e = std::get_if<hopper::SceneError>(&loaded)) return bad(e->message);
     auto& scene = std::get<hopper::Scene>(loaded);
+    // The view: --view, else the scene's render.view.
+    const std::string view_word = opt.view.empty() ? scene.render_view : opt.view;
+    const auto view = parse_view(view_word);
+    if (!view) return bad("--view " + view_word + ": unknown view; allowed: " + view_names());
     hopper::Model model;
     hopper::Particles particles;
     if (auto e = hopper::build_model(scene, model, particles)) return bad(e->message);
@@ -362,7 +364,7 @@ std::function<int()> add_render_commands(CLI::App& app) {
     cmd->add_option("scene", opt->scene, "Scene file (TOML), e.g. assets/scenes/lab.toml")->required();
     cmd->add_option("--out", opt->out, "Frame directory (frame_00000.png ...); with --at, the still's .png file")->required();
     cmd->add_option("--colour,--color", opt->colour, "Colour field: " + field_names() + " (default velocity)");
-    cmd->add_option("--view", opt->view, "Camera: side (section through the axis), top, iso (default side)");
+    cmd->add_option("--view", opt->view, "Camera: side (section through the axis), top, iso (default: the scene's render.view, else side)");
     cmd->add_option("--size", opt->size, "Frame size WxH in pixels (default 1280x720)");
     auto* every = cmd->add_option("--every", opt->every, "Simulated seconds between frames (default 1/fps: real time)");
     cmd->add_option("--fps", opt->fps, "Movie frame rate (default 25)");

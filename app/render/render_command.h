@@ -16,7 +16,7 @@ struct RenderOptions {
     std::string scene;
     std::string out;                 ///< frame directory; with --at, the still's file name
     std::string colour = "velocity";
-    std::string view = "side";
+    std::string view;  ///< empty: the scene's render.view (default side)
     std::string size = "1280x720";
     double every = 0;                ///< simulated seconds between frames; 0: 1/fps
     double fps = 25;

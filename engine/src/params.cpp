@@ -154,6 +154,14 @@ std::vector<ParamSpec> make_specs() {
     }
     b.real("output.every", "s", 0, 1e4, "Interval of the time-series rows (time, energies, contacts).", "1e-3",
            [](Scene& s, const std::string&) -> double& { return s.output_every; }).lo_open = true;
+    {
+        auto& s = b.add("render.view", ParamType::choice, "-",
+                        "Named camera view of rendered frames: side (a section through the axis, cut-away on), top, iso. "
+                        "hopperdem render --view overrides it.", "\"side\"");
+        s.choices = {"side", "top", "iso"};
+        s.apply = [](Scene& sc, const std::string&, const ParamValue& v) { sc.render_view = std::get<std::string>(v); };
+        s.read = [](const Scene& sc, const std::string&) -> std::optional<ParamValue> { return sc.render_view; };
+    }
     // --- materials ---------------------------------------------------------------------
     b.real("materials.*.youngs_modulus", "Pa", 0, 1e13, "Young's modulus Y of a particle material (Table 2: 0.1 GPa).", "1e8",
            [](Scene& s, const std::string& n) -> double& { return material_slot(s, n).youngs_modulus; }).lo_open = true;

@@ -60,6 +60,7 @@ struct Scene {
     std::vector<std::string> material_order;
     std::map<std::string, WallSpec> walls;
     std::vector<ParticleSpec> particles;
+    std::string render_view = "side"; ///< named camera view of rendered frames (side, top, iso)
     // The hopper scenario (present when the file has a [hopper] table).
     bool has_hopper = false;
     HopperSpec hopper;
