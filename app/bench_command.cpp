@@ -46,21 +46,13 @@ int bench_scene(const BenchOptions& opt) {
         std::cerr << "error: " << opt.scene << " is not a hopper scene (no [hopper] table); bench times a discharge\n";
         return 2;
     }
-    hopper::Model model;
-    hopper::Particles none;
-    if (auto err = hopper::build_model(scene, model, none)) {
+    // Threads: --threads, else the scene's, else all hardware threads (make_run resolves 0 and -1).
+    auto made = hopper::make_run(scene, opt.threads);
+    if (auto* err = std::get_if<hopper::SceneError>(&made)) {
         std::cerr << "error: " << err->message << "\n";
         return 2;
     }
-    model.threads = opt.threads > 0 ? opt.threads : (scene.model.threads > 0 ? scene.model.threads : int(std::max(1u, std::thread::hardware_concurrency())));
-    if (opt.threads == 0) model.threads = int(std::max(1u, std::thread::hardware_concurrency()));
-    hopper::HopperRun run(model, scene.hopper, scene.psd, scene.fill, scene.discharge, std::uint64_t(scene.seed));
-    hopper::TimeStepInfo info;
-    if (auto err = hopper::check_time_step(scene, model.materials, run.sim().particles(), info)) {
-        std::cerr << "error: " << err->message << "\n";
-        return 2;
-    }
-    run.sim().set_dt(info.dt);
+    hopper::HopperRun& run = *std::get<hopper::RunSetup>(made).hopper;
     std::fprintf(stderr, "bench %s: filling %zu particles (untimed) ...\n", opt.scene.c_str(), run.sim().particles().size());
     while (run.phase() == hopper::HopperRun::Phase::filling)
         if (run.advance() != hopper::StepStatus::ok) { std::cerr << "error: the fill diverged\n"; return 1; }

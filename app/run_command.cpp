@@ -58,46 +58,21 @@ int run_scene(const RunOptions& opt) {
         return 2;
     }
     auto& scene = std::get<hopper::Scene>(loaded);
-    hopper::Model model;
-    hopper::Particles particles;
-    if (auto err = hopper::build_model(scene, model, particles)) {
+    for (unsigned id : opt.trace)
+        if (!scene.has_hopper && id >= scene.particles.size()) {
+            std::cerr << "error: --trace " << id << ": the scene has " << scene.particles.size()
+                      << " particles, ids 0 to " << (scene.particles.size() ? scene.particles.size() - 1 : 0) << "\n";
+            return 2;
+        }
+    auto made = hopper::make_run(scene, opt.threads);
+    if (auto* err = std::get_if<hopper::SceneError>(&made)) {
         std::cerr << "error: " << err->message << "\n";
         return 2;
     }
-    if (opt.threads >= 0) model.threads = opt.threads;
-    if (model.threads <= 0) model.threads = int(std::max(1u, std::thread::hardware_concurrency()));
-    for (unsigned id : opt.trace)
-        if (!scene.has_hopper && id >= particles.size()) {
-            std::cerr << "error: --trace " << id << ": the scene has " << particles.size()
-                      << " particles, ids 0 to " << (particles.size() ? particles.size() - 1 : 0) << "\n";
-            return 2;
-        }
-
-    std::unique_ptr<hopper::HopperRun> hop;
-    std::unique_ptr<hopper::Simulation> own;
-    hopper::TimeStepInfo dtinfo;
-    try {
-        if (scene.has_hopper) {
-            hop = std::make_unique<hopper::HopperRun>(model, scene.hopper, scene.psd, scene.fill, scene.discharge,
-                                                       std::uint64_t(scene.seed));
-            if (auto err = hopper::check_time_step(scene, model.materials, hop->sim().particles(), dtinfo)) {
-                std::cerr << "error: " << err->message << "\n";
-                return 2;
-            }
-            hop->sim().set_dt(dtinfo.dt);
-        } else {
-            hopper::check_time_step(scene, model.materials, particles, dtinfo);
-            own = std::make_unique<hopper::Simulation>(std::move(model), std::move(particles));
-            if (auto err = hopper::check_initial_overlap(scene, *own)) {
-                std::cerr << "error: " << err->message << "\n";
-                return 2;
-            }
-        }
-    } catch (const std::exception& e) {
-        std::cerr << "error: " << e.what() << "\n";
-        return 2;
-    }
-    hopper::Simulation* sim = hop ? &hop->sim() : own.get();
+    auto& setup = std::get<hopper::RunSetup>(made);
+    hopper::HopperRun* hop = setup.hopper.get();
+    const hopper::TimeStepInfo& dtinfo = setup.dt;
+    hopper::Simulation* sim = &setup.sim();
     fs::path out = opt.out.empty() ? fs::path("runs") / scene.name : fs::path(opt.out);
     std::error_code ec;
     fs::create_directories(out, ec);

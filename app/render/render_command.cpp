@@ -185,28 +185,12 @@ int render_scene(const RenderOptions& opt) {
     const std::string view_word = opt.view.empty() ? scene.render_view : opt.view;
     const auto view = parse_view(view_word);
     if (!view) return bad("--view " + view_word + ": unknown view; allowed: " + view_names());
-    hopper::Model model;
-    hopper::Particles particles;
-    if (auto e = hopper::build_model(scene, model, particles)) return bad(e->message);
-    if (opt.threads >= 0) model.threads = opt.threads;
-    if (model.threads <= 0) model.threads = int(std::max(1u, std::thread::hardware_concurrency()));
-    std::unique_ptr<hopper::HopperRun> hop;
-    std::unique_ptr<hopper::Simulation> own;
-    hopper::TimeStepInfo dtinfo;
-    try {
-        if (scene.has_hopper) {
-            hop = std::make_unique<hopper::HopperRun>(model, scene.hopper, scene.psd, scene.fill, scene.discharge,
-                                                       std::uint64_t(scene.seed));
-            if (auto e = hopper::check_time_step(scene, model.materials, hop->sim().particles(), dtinfo)) return bad(e->message);
-            hop->sim().set_dt(dtinfo.dt);
-        } else {
-            hopper::check_time_step(scene, model.materials, particles, dtinfo);
-            own = std::make_unique<hopper::Simulation>(std::move(model), std::move(particles));
-        }
-    } catch (const std::exception& e) {
-        return bad(e.what());
-    }
-    hopper::Simulation* sim = hop ? &hop->sim() : own.get();
+    auto made = hopper::make_run(scene, opt.threads);
+    if (auto* e = std::get_if<hopper::SceneError>(&made)) return bad(e->message);
+    auto& setup = std::get<hopper::RunSetup>(made);
+    hopper::HopperRun* hop = setup.hopper.get();
+    const hopper::TimeStepInfo& dtinfo = setup.dt;
+    hopper::Simulation* sim = &setup.sim();
     if (*field == ColourField::force) {
         sim->set_force_recording(true);  // Particles::force_sum exists only while recording
         sim->refresh_forces();
@@ -265,7 +249,7 @@ int render_scene(const RenderOptions& opt) {
     auto send = [&]() -> bool {
         auto snap = queue.acquire();
         if (!snap) return false;
-        take_snapshot(*sim, hop.get(), *field, scene.name, *snap);
+        take_snapshot(*sim, hop, *field, scene.name, *snap);
         snap->remove_below = remove_below;
         queue.push(std::move(snap));
         return true;

@@ -10,6 +10,7 @@
 #include <map>
 #include <memory>
 #include <sstream>
+#include <thread>
 
 namespace hopper {
 
@@ -371,6 +372,30 @@ std::optional<SceneError> check_time_step(const Scene& scene, const std::vector<
         info.note = "warning: " + o.str() + "; running anyway because simulation.allow_large_dt = true (results near the stability limit)";
     }
     return std::nullopt;
+}
+
+std::variant<RunSetup, SceneError> make_run(const Scene& scene, int threads) {
+    Model model;
+    Particles particles;
+    if (auto e = build_model(scene, model, particles)) return *e;
+    if (threads >= 0) model.threads = threads;
+    if (model.threads <= 0) model.threads = int(std::max(1u, std::thread::hardware_concurrency()));
+    RunSetup run;
+    try {
+        if (scene.has_hopper) {
+            run.hopper = std::make_unique<HopperRun>(model, scene.hopper, scene.psd, scene.fill, scene.discharge,
+                                                      std::uint64_t(scene.seed));
+            if (auto e = check_time_step(scene, model.materials, run.hopper->sim().particles(), run.dt)) return *e;
+            run.hopper->sim().set_dt(run.dt.dt);
+        } else {
+            check_time_step(scene, model.materials, particles, run.dt);
+            run.plain = std::make_unique<Simulation>(std::move(model), std::move(particles));
+            if (auto e = check_initial_overlap(scene, *run.plain)) return *e;
+        }
+    } catch (const std::exception& e) {
+        return SceneError{e.what()};
+    }
+    return run;
 }
 
 }  // namespace hopper

@@ -7,6 +7,7 @@
 #include "hopper/simulation.h"
 
 #include <map>
+#include <memory>
 #include <set>
 #include <variant>
 #include <optional>
@@ -105,5 +106,18 @@ std::optional<SceneError> check_initial_overlap(const Scene& scene, const Simula
 
 std::optional<SceneError> check_time_step(const Scene& scene, const std::vector<Material>& materials,
                                           const Particles& particles, TimeStepInfo& info);
+
+/// A scene made runnable, the same way for every command: the hopper scenario or a plain
+/// simulation of the explicit particles, with the time step checked and set and the initial
+/// overlaps checked.
+struct RunSetup {
+    std::unique_ptr<HopperRun> hopper;    ///< set for scenes with a [hopper] table
+    std::unique_ptr<Simulation> plain;    ///< set otherwise
+    TimeStepInfo dt;
+    Simulation& sim() { return hopper ? hopper->sim() : *plain; }
+};
+
+/// threads: -1 the scene's simulation.threads, 0 all hardware threads, else that many.
+std::variant<RunSetup, SceneError> make_run(const Scene& scene, int threads);
 
 }  // namespace hopper
