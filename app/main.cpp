@@ -4,6 +4,7 @@
 #include "run_command.h"
 #include "study_command.h"
 #ifdef HOPPER_WITH_RENDER
+#include "gui/gui_app.h"
 #include "render/render_command.h"
 #endif
 
@@ -39,8 +40,9 @@ int main(int argc, char** argv) {
         ->take_all();
 
 #ifdef HOPPER_WITH_RENDER
-    // `hopperdem render` (and later `gui`): registered by the render layer (app/render/).
+    // `hopperdem render` and `hopperdem gui`: registered by the render layer (app/render/, app/gui/).
     std::function<int()> render_main = hopperapp::add_render_commands(app);
+    std::function<int()> gui_main = hopperapp::add_gui_command(app);
 #endif
 
     hopperapp::StudyOptions study;
@@ -64,8 +66,8 @@ int main(int argc, char** argv) {
     if (*bench_cmd) return hopperapp::bench_scene(bench);
     if (*study_cmd) return hopperapp::study_error_vs_time(study);
 #ifdef HOPPER_WITH_RENDER
-    if (render_main) {
-        const int rc = render_main();
+    for (auto* f : {&render_main, &gui_main}) {
+        const int rc = (*f)();
         if (rc >= 0) return rc;
     }
 #endif

@@ -34,3 +34,28 @@ if(HOPPER_BUILD_GUI)
   target_link_libraries(test_render PRIVATE render)
   add_dependencies(test_render hopperdem)
 endif()
+
+# The GUI: its engine thread, commands, scripts (no display), and the window under Xvfb.
+if(HOPPER_BUILD_GUI)
+  hopper_test(test_gui)
+  target_link_libraries(test_gui PRIVATE gui_core render)
+  add_dependencies(test_gui hopperdem)
+
+  # The snapshot exchange under ThreadSanitizer: the engine, the scene reader and the engine
+  # thread compiled again with -fsanitize=thread into this one program (a TSan build of the
+  # whole tree is not needed for it). HOPPER_TSAN_TEST=OFF leaves it out.
+  option(HOPPER_TSAN_TEST "Build the ThreadSanitizer test of the GUI's snapshot exchange" ON)
+  if(HOPPER_TSAN_TEST AND NOT HOPPER_SANITIZE)
+    find_package(tomlplusplus REQUIRED)
+    add_executable(test_gui_tsan test_gui_tsan.cpp ${HOPPER_ENGINE_SOURCES} ${HOPPER_SCENE_SOURCES}
+                   ${HOPPER_RENDER_DATA_SOURCES} ${HOPPER_GUI_CORE_SOURCES})
+    target_include_directories(test_gui_tsan PRIVATE ${PROJECT_SOURCE_DIR}/engine/include ${PROJECT_SOURCE_DIR}/app)
+    target_link_libraries(test_gui_tsan PRIVATE Eigen3::Eigen tomlplusplus::tomlplusplus Threads::Threads GTest::gtest GTest::gtest_main)
+    target_compile_options(test_gui_tsan PRIVATE -fsanitize=thread -O1 -g)
+    target_link_options(test_gui_tsan PRIVATE -fsanitize=thread)
+    target_compile_definitions(test_gui_tsan PRIVATE HOPPER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    # TSan reports make the program exit non-zero (halt_on_error: stop at the first race).
+    gtest_discover_tests(test_gui_tsan DISCOVERY_TIMEOUT 60
+                         PROPERTIES ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1 exitcode=66 second_deadlock_stack=1")
+  endif()
+endif()

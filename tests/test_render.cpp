@@ -15,6 +15,8 @@
 #include "hopper/hopper.h"
 #include "hopper/scene.h"
 
+#include "subprocess.h"
+
 #include <gtest/gtest.h>
 
 #include <csignal>
@@ -315,27 +317,8 @@ TEST(Render, NamedViewsFrameTheBox) {
 
 namespace {
 
-int run(const std::string& args, std::string* output = nullptr) {
-    const auto log = fs::temp_directory_path() / "hopperdem_render_test.log";
-    const int rc = std::system((std::string(HOPPERDEM_BIN) + " " + args + " > " + log.string() + " 2>&1").c_str());
-    if (output) {
-        std::ifstream in(log);
-        std::stringstream ss;
-        ss << in.rdbuf();
-        *output = ss.str();
-    }
-    return WEXITSTATUS(rc);
-}
-
-std::string capture(const std::string& cmd) {
-    std::string out;
-    if (FILE* p = popen(cmd.c_str(), "r")) {
-        char buf[256];
-        while (std::fgets(buf, sizeof buf, p)) out += buf;
-        pclose(p);
-    }
-    return out;
-}
+int run(const std::string& args, std::string* output = nullptr) { return hoptest::run_hopperdem(args, output); }
+using hoptest::capture;
 
 }  // namespace
 
@@ -517,15 +500,8 @@ TEST(RenderPerf, DISABLED_LabScene1280x720) {
 // The same render layer in a GLFW window (the GUI's context): the sphere covers its analytic
 // disc there too. Needs a display: without DISPLAY the test starts its own Xvfb.
 TEST(RenderGlfw, WindowContextDrawsTheSameSphere) {
-    int xvfb_pid = 0;
-    if (!std::getenv("DISPLAY")) {
-        if (std::system("command -v Xvfb > /dev/null") != 0) GTEST_SKIP() << "no DISPLAY and no Xvfb";
-        const std::string cmd = "Xvfb :97 -screen 0 320x240x24 -nolisten tcp > /dev/null 2>&1 & echo $! > /tmp/hopperdem_xvfb.pid";
-        ASSERT_EQ(std::system(cmd.c_str()), 0);
-        std::ifstream("/tmp/hopperdem_xvfb.pid") >> xvfb_pid;
-        setenv("DISPLAY", ":97", 1);
-        std::this_thread::sleep_for(std::chrono::milliseconds(700));
-    }
+    hoptest::Xvfb display(97, "320x240x24");
+    if (!display.available()) GTEST_SKIP() << "no DISPLAY and no Xvfb";
     {
         auto ctx = hopperapp::GlfwContext::create_current(kW, kH, "hopperdem test", false);
         ASSERT_EQ(ctx->size().width, kW);
@@ -545,9 +521,5 @@ TEST(RenderGlfw, WindowContextDrawsTheSameSphere) {
         EXPECT_NEAR(double(covered) / area, 1.0, 0.01) << covered << " px covered, disc area " << area;
         const auto [px, py] = pixel_of(cx, cz);
         EXPECT_FALSE(is_background(at(img, px, py)));
-    }
-    if (xvfb_pid > 0) {
-        kill(xvfb_pid, SIGTERM);
-        unsetenv("DISPLAY");
     }
 }

@@ -39,6 +39,12 @@ public:
     void render(const Snapshot& snap);
 
     void set_camera(const Camera& camera) { camera_ = camera; }
+    /// Live changes (the GUI): cut-away plane, colour range, view (the caller frames the
+    /// camera again, or the next render() does when there is none).
+    void set_cut(CutMode cut) { settings_.cut = cut; }
+    void set_range(const RangeSpec& range) { settings_.range = range; }
+    void set_view(View view) { settings_.view = view; }
+    void reset_camera() { camera_.reset(); }
     const std::optional<Camera>& camera() const { return camera_; }
     /// The box a named view frames: particles and the walls below their top, and the outflow
     /// region below the outlet (Snapshot::remove_below).

@@ -20,14 +20,14 @@ ImU32 colour_u32(Colormap map, float t, float alpha = 1.0f) {
     return IM_COL32(c[0], c[1], c[2], int(std::lround(alpha * 255)));
 }
 
-std::string find_font() {
+}  // namespace
+
+std::string find_ui_font() {
     if (const char* env = std::getenv("HOPPER_FONT"); env && *env && std::filesystem::exists(env)) return env;
     for (const char* p : {"/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", "/usr/share/fonts/dejavu/DejaVuSans.ttf"})
         if (std::filesystem::exists(p)) return p;
     return "";
 }
-
-}  // namespace
 
 std::string thousands(std::size_t n) {
     const std::string digits = std::to_string(n);
@@ -53,6 +53,48 @@ std::string short_number(double v) {
     return b;
 }
 
+PixelRect colour_bar_window(ColourField field, const ColourRange& range, float s, int width, int height,
+                            const char* range_note, int flags) {
+    const FieldInfo& fi = field_info(field);
+    const Colormap map = field_colormap(field);
+    const float bar_w = 22 * s, bar_h = std::round(0.52f * float(height));
+    ImGui::SetNextWindowPos(ImVec2(float(width) - 12 * s, 0.5f * float(height)), ImGuiCond_Always, ImVec2(1.0f, 0.5f));
+    ImGui::Begin("##colourbar", nullptr, flags);
+    ImGui::TextUnformatted(fi.label);
+    ImGui::TextDisabled("(%s)", fi.unit);
+    float label_w = 0;
+    const int ticks = 5;
+    std::string tick_txt[ticks];
+    for (int k = 0; k < ticks; ++k) {
+        tick_txt[k] = short_number(range.lo + (range.hi - range.lo) * double(ticks - 1 - k) / double(ticks - 1));
+        label_w = std::max(label_w, ImGui::CalcTextSize(tick_txt[k].c_str()).x);
+    }
+    const float fh = ImGui::GetFontSize();
+    ImGui::Dummy(ImVec2(0, 0.3f * fh));
+    ImVec2 p = ImGui::GetCursorScreenPos();
+    p.x += 6 * s;  // room for the tick marks
+    ImDrawList* dl = ImGui::GetWindowDrawList();
+    const int segs = 64;
+    for (int k = 0; k < segs; ++k) {
+        const float y0 = p.y + bar_h * float(k) / float(segs), y1 = p.y + bar_h * float(k + 1) / float(segs);
+        const float t0 = 1.0f - float(k) / float(segs), t1 = 1.0f - float(k + 1) / float(segs);
+        const ImU32 c0 = colour_u32(map, t0), c1 = colour_u32(map, t1);
+        dl->AddRectFilledMultiColor(ImVec2(p.x, y0), ImVec2(p.x + bar_w, y1), c0, c0, c1, c1);
+    }
+    const PixelRect bar{p.x, p.y, p.x + bar_w, p.y + bar_h};
+    for (int k = 0; k < ticks; ++k) {
+        const float y = p.y + bar_h * float(k) / float(ticks - 1);
+        // Tick marks on the left of the bar, labels on the right (a mark beside a label would
+        // read as a minus sign).
+        dl->AddLine(ImVec2(p.x - 5 * s, y), ImVec2(p.x, y), IM_COL32(230, 230, 235, 255), 1.0f);
+        dl->AddText(ImVec2(p.x + bar_w + 6 * s, y - 0.5f * fh), IM_COL32(235, 235, 240, 255), tick_txt[k].c_str());
+    }
+    ImGui::Dummy(ImVec2(6 * s + bar_w + 8 * s + label_w, bar_h + 0.5f * fh));
+    ImGui::TextDisabled("%s", range_note);
+    ImGui::End();
+    return bar;
+}
+
 Overlay::Overlay(int frame_height) {
     ImGuiContext* prev = ImGui::GetCurrentContext();
     ctx_ = ImGui::CreateContext();
@@ -62,7 +104,7 @@ Overlay::Overlay(int frame_height) {
     io.LogFilename = nullptr;
     scale_ = std::max(0.6f, float(frame_height) / 720.0f);
     font_px_ = std::max(11.0f, std::round(17.0f * scale_));
-    const std::string font = find_font();
+    const std::string font = find_ui_font();
     ImFontConfig cfg;
     cfg.OversampleH = 2;
     cfg.OversampleV = 2;
@@ -145,43 +187,10 @@ void Overlay::build(const Snapshot& snap, const ColourRange& range, int width, i
     ImGui::End();
 
     // Colour bar, right.
-    const FieldInfo& fi = field_info(snap.field);
-    const Colormap map = field_colormap(snap.field);
-    const float bar_w = 22 * s, bar_h = std::round(0.52f * float(height));
-    ImGui::SetNextWindowPos(ImVec2(float(width) - 12 * s, 0.5f * float(height)), ImGuiCond_Always, ImVec2(1.0f, 0.5f));
-    ImGui::Begin("##colourbar", nullptr, flags);
-    ImGui::TextUnformatted(fi.label);
-    ImGui::TextDisabled("(%s)", fi.unit);
-    float label_w = 0;
-    const int ticks = 5;
-    std::string tick_txt[ticks];
-    for (int k = 0; k < ticks; ++k) {
-        tick_txt[k] = short_number(range.lo + (range.hi - range.lo) * double(ticks - 1 - k) / double(ticks - 1));
-        label_w = std::max(label_w, ImGui::CalcTextSize(tick_txt[k].c_str()).x);
-    }
-    const float fh = ImGui::GetFontSize();
-    ImGui::Dummy(ImVec2(0, 0.3f * fh));
-    ImVec2 p = ImGui::GetCursorScreenPos();
-    p.x += 6 * s;  // room for the tick marks
-    ImDrawList* dl = ImGui::GetWindowDrawList();
-    const int segs = 64;
-    for (int k = 0; k < segs; ++k) {
-        const float y0 = p.y + bar_h * float(k) / float(segs), y1 = p.y + bar_h * float(k + 1) / float(segs);
-        const float t0 = 1.0f - float(k) / float(segs), t1 = 1.0f - float(k + 1) / float(segs);
-        const ImU32 c0 = colour_u32(map, t0), c1 = colour_u32(map, t1);
-        dl->AddRectFilledMultiColor(ImVec2(p.x, y0), ImVec2(p.x + bar_w, y1), c0, c0, c1, c1);
-    }
-    bar_ = {p.x, p.y, p.x + bar_w, p.y + bar_h};
-    for (int k = 0; k < ticks; ++k) {
-        const float y = p.y + bar_h * float(k) / float(ticks - 1);
-        // Tick marks on the left of the bar, labels on the right (a mark beside a label would
-        // read as a minus sign).
-        dl->AddLine(ImVec2(p.x - 5 * s, y), ImVec2(p.x, y), IM_COL32(230, 230, 235, 255), 1.0f);
-        dl->AddText(ImVec2(p.x + bar_w + 6 * s, y - 0.5f * fh), IM_COL32(235, 235, 240, 255), tick_txt[k].c_str());
-    }
-    ImGui::Dummy(ImVec2(6 * s + bar_w + 8 * s + label_w, bar_h + 0.5f * fh));
-    ImGui::TextDisabled("%s", range.automatic ? (fi.is_signed ? "auto: +-p99 of |value|" : "auto: p1 to p99") : "fixed (--range)");
-    ImGui::End();
+    bar_ = colour_bar_window(snap.field, range, s, width, height,
+                             range.automatic ? (field_info(snap.field).is_signed ? "auto: +-p99 of |value|" : "auto: p1 to p99")
+                                             : "fixed (--range)",
+                             flags);
     ImGui::Render();
 }
 

@@ -56,6 +56,13 @@ private:
 
 /// "12,345"
 std::string thousands(std::size_t n);
+/// The interface font: $HOPPER_FONT, else DejaVu Sans where Debian puts it; "" if none.
+std::string find_ui_font();
+/// The colour bar window at the right edge, vertically centred, in the current ImGui frame:
+/// the field's name and unit, the gradient with ticks, and `range_note` under it. `scale`:
+/// the interface scale; `flags`: ImGuiWindowFlags. Returns the gradient's rectangle.
+PixelRect colour_bar_window(ColourField field, const ColourRange& range, float scale, int width, int height,
+                            const char* range_note, int flags);
 /// A number for a colour-bar label: 3 significant digits, no exponent for 1e-3..1e5.
 std::string short_number(double v);
 

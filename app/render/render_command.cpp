@@ -148,6 +148,18 @@ void render_worker(SnapshotQueue& queue, WorkerResult& res, const FrameSettings&
 
 }  // namespace
 
+std::string load_scene_and_view(const std::string& path, const std::vector<std::string>& sets, const std::string& view_word,
+                                LoadedScene& out) {
+    auto loaded = hopper::load_scene(path, sets);
+    if (auto* e = std::get_if<hopper::SceneError>(&loaded)) return e->message;
+    out.scene = std::move(std::get<hopper::Scene>(loaded));
+    const std::string word = view_word.empty() ? out.scene.render_view : view_word;
+    const auto view = parse_view(word);
+    if (!view) return "--view " + word + ": unknown view; allowed: " + view_names();
+    out.view = *view;
+    return "";
+}
+
 int render_scene(const RenderOptions& opt) {
     // --- check the options (nothing is written before all of them pass) ---
     const auto field = parse_field(opt.colour);
@@ -178,13 +190,10 @@ int render_scene(const RenderOptions& opt) {
         return bad("--out " + opt.out + ": with --at, --out is the still's file name and must end in .png");
 
     // --- the scene, as `hopperdem run` builds it ---
-    auto loaded = hopper::load_scene(opt.scene, opt.sets);
-    if (auto* e = std::get_if<hopper::SceneError>(&loaded)) return bad(e->message);
-    auto& scene = std::get<hopper::Scene>(loaded);
-    // The view: --view, else the scene's render.view.
-    const std::string view_word = opt.view.empty() ? scene.render_view : opt.view;
-    const auto view = parse_view(view_word);
-    if (!view) return bad("--view " + view_word + ": unknown view; allowed: " + view_names());
+    LoadedScene ls;
+    if (const std::string err = load_scene_and_view(opt.scene, opt.sets, opt.view, ls); !err.empty()) return bad(err);
+    hopper::Scene& scene = ls.scene;
+    const std::optional<View> view = ls.view;
     auto made = hopper::make_run(scene, opt.threads);
     if (auto* e = std::get_if<hopper::SceneError>(&made)) return bad(e->message);
     auto& setup = std::get<hopper::RunSetup>(made);

@@ -10,7 +10,16 @@ namespace CLI {
 class App;
 }
 
+#include "render/camera.h"
+
+#include "hopper/scene.h"
+
 namespace hopperapp {
+
+struct LoadedScene {
+    hopper::Scene scene;
+    View view = View::side;
+};
 
 struct RenderOptions {
     std::string scene;
@@ -30,6 +39,11 @@ struct RenderOptions {
     bool no_overlay = false;
     bool quiet = false;
 };
+
+/// Loads the scene with its overrides and resolves the view word (empty: the scene's
+/// render.view). Returns the error message (key, value, allowed words) or "".
+std::string load_scene_and_view(const std::string& path, const std::vector<std::string>& sets, const std::string& view_word,
+                                LoadedScene& out);
 
 /// Runs `hopperdem render`; returns the exit code (0 ok, 1 failure, 2 bad input).
 int render_scene(const RenderOptions& opt);

@@ -208,7 +208,39 @@ double HopperRun::measure_bed(double& packing) const {
     return hc + (vbed - v_cone) / (kPi * R * R);
 }
 
+void HopperRun::close_outlet() {
+    if (!opened_ || closed_ || phase_ == Phase::done) return;
+    remove_out();
+    // What straddles the gate inside the outlet (or is below it) is on its way out.
+    const auto& p = sim_->particles();
+    const double r0 = 0.5 * hopper_.outlet_diameter;
+    std::vector<char> keep(p.size(), 1);
+    bool any = false;
+    for (std::size_t i = 0; i < p.size(); ++i) {
+        const Vec3& x = p.x[i];
+        if (x.z() < p.radius[i] && std::hypot(x.x(), x.y()) < r0 + p.radius[i]) {
+            keep[i] = 0;
+            any = true;
+            mass_out_ += p.mass[i];
+            ++count_out_;
+        }
+    }
+    if (any) sim_->remove_particles(keep);
+    sim_->close_gate();
+    closed_ = true;
+    closed_at_ = sim_->time();
+    std::ostringstream o;
+    o << "outlet closed at t = " << sim_->time() << " s\n";
+    log_ += o.str();
+}
+
 void HopperRun::open_outlet() {
+    if (closed_) {
+        sim_->open_gate();
+        closed_ = false;
+        closed_for_ += sim_->time() - closed_at_;
+        return;
+    }
     if (opened_) return;
     sim_->open_gate();
     opened_ = true;
@@ -342,7 +374,7 @@ StepStatus HopperRun::advance() {
                 log_ += o.str();
             }
         }
-        if (settled_time_ >= 0 && sim_->time() >= settled_time_ + dis_.open_delay) open_outlet();
+        if (dis_.auto_open && settled_time_ >= 0 && sim_->time() >= settled_time_ + dis_.open_delay) open_outlet();
         return StepStatus::ok;
     }
     // Discharging.
@@ -352,7 +384,8 @@ StepStatus HopperRun::advance() {
         sample();
         next_sample_ += dis_.sample_every;
     }
-    if (sim_->particles().size() == 0 || time_since_open() - last_discharge_time_ > dis_.stall_time ||
+    const double closed_for = closed_for_ + (closed_ ? sim_->time() - closed_at_ : 0.0);
+    if (sim_->particles().size() == 0 || time_since_open() - last_discharge_time_ - closed_for > dis_.stall_time ||
         time_since_open() > dis_.max_time) {
         remove_out();
         sample();

@@ -279,6 +279,13 @@ std::vector<ParamSpec> make_specs() {
           [](Scene& s) -> double& { return s.fill.placement_packing; });
     hreal("discharge.open_delay", "s", 0, 1e4, false, "Time between the settled bed and the opening of the outlet.", "0",
           [](Scene& s) -> double& { return s.discharge.open_delay; });
+    {
+        auto& s = b.add("discharge.auto_open", ParamType::boolean, "-",
+                        "Open the outlet by itself once the bed has settled (after open_delay). The GUI sets it false and waits "
+                        "for its Open command (key O).", "true");
+        s.apply = [](Scene& sc, const std::string&, const ParamValue& v) { sc.discharge.auto_open = std::get<bool>(v); };
+        s.read = [](const Scene& sc, const std::string&) -> std::optional<ParamValue> { return sc.discharge.auto_open; };
+    }
     hreal("discharge.remove_below", "m", 0, 10, true, "Particles this far below the outlet plane are counted as discharged and removed.", "0.05",
           [](Scene& s) -> double& { return s.discharge.remove_below; });
     hreal("discharge.fit_from", "-", 0, 1, false, "Start of the rate fit window, as a fraction of the mass that leaves.", "0.2",

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -182,6 +183,25 @@ void Simulation::remove_particles(const std::vector<char>& keep) {
 void Simulation::open_gate(const std::string& name) {
     for (auto& w : model_.walls)
         if (w.is_gate && (name.empty() || w.name == name)) w.enabled = false;
+}
+
+void Simulation::close_gate(const std::string& name) {
+    for (auto& w : model_.walls)
+        if (w.is_gate && (name.empty() || w.name == name)) {
+            w.enabled = true;
+            w.open_time = std::numeric_limits<double>::infinity();
+        }
+    need_rebuild_ = true;  // the wall lists hold enabled walls only
+}
+
+void Simulation::set_materials(const std::vector<Material>& particles, const Material& wall) {
+    for (std::size_t k = 0; k < model_.materials.size() && k < particles.size(); ++k) {
+        const double rho = model_.materials[k].density;
+        model_.materials[k] = particles[k];
+        model_.materials[k].density = rho;
+    }
+    model_.wall_material = wall;
+    setup_constants();
 }
 
 void Simulation::open_due_gates() {

@@ -41,6 +41,7 @@ struct DischargeSpec {
     double beverloo_c = 0.58;    ///< Beverloo's C (unit: -)
     double beverloo_k = 1.5;     ///< Beverloo's k (unit: -)
     double sample_every = 0.01;  ///< interval of the discharge time series (unit: s)
+    bool auto_open = true;       ///< open the outlet by itself once the bed has settled (the GUI waits for a command)
 };
 
 struct DischargeSample {
@@ -107,6 +108,13 @@ public:
     double time_since_open() const { return opened_ ? sim_->time() - open_time_ : 0.0; }
     /// Opens the outlet now (the GUI's command); normally it opens after settling.
     void open_outlet();
+    /// Closes the outlet again (the GUI's command). Particles straddling the outlet plane inside
+    /// the outlet, or below it, were passing through: they are counted as discharged and
+    /// removed, so the gate never closes onto a particle. The discharge resumes on open_outlet().
+    void close_outlet();
+    bool outlet_open() const { return opened_ && !closed_; }
+    /// The fill has settled (the outlet may open).
+    bool bed_settled() const { return settled_time_ >= 0; }
     std::string log() const { return log_; }
     /// What stopped the run (the simulation's report, or a particle lost from the hopper).
     const StepReport& report() const { return report_.status != StepStatus::ok ? report_ : sim_->report(); }
@@ -132,6 +140,9 @@ private:
     std::uint32_t next_id_ = 0;
     bool cut_done_ = false;
     bool opened_ = false;
+    bool closed_ = false;         ///< closed again after opening (GUI)
+    double closed_for_ = 0;       ///< time spent closed, left out of the stall check (unit: s)
+    double closed_at_ = 0;
     double open_time_ = 0;
     double settled_time_ = -1;
     double last_discharge_time_ = 0;

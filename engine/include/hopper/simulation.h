@@ -92,6 +92,11 @@ public:
 
     /// Opens (disables) every gate now, or the gate of that name.
     void open_gate(const std::string& name = "");
+    /// Closes (re-enables) every gate, or the gate of that name; it no longer opens by time.
+    void close_gate(const std::string& name = "");
+    /// Live material change (between steps): Young's modulus, Poisson ratio; masses are kept
+    /// (a density change needs a refill). Recomputes the pair constants.
+    void set_materials(const std::vector<Material>& particles, const Material& wall);
     /// Removes the particles with keep[i] == 0 (history of the others is kept).
     void remove_particles(const std::vector<char>& keep);
     /// Live parameter changes (between steps): recomputes the pair constants.

@@ -1,0 +1,353 @@
+// The GUI's parts: the command queue and the engine thread (commands between steps, in order;
+// live and refill parameters; refused changes), the snapshot exchange, scripts, and the window
+// itself under Xvfb (a scripted run on ci-small whose screenshot shows particles and plots).
+#include "gui/engine_thread.h"
+#include "gui/script.h"
+#include "gui/triple_buffer.h"
+#include "render/image_io.h"
+
+#include "subprocess.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <set>
+#include <thread>
+
+using namespace hopperapp;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kCiSmall = std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/ci-small.toml";
+
+/// ci-small on one thread, as fast as it goes.
+EngineOptions small_options() {
+    EngineOptions o;
+    o.scene = kCiSmall;
+    o.threads = 1;
+    o.speed = 0;
+    return o;
+}
+
+std::unique_ptr<EngineThread> make_engine(EngineOptions o) {
+    auto made = EngineThread::create(o);
+    if (auto* e = std::get_if<std::string>(&made)) {
+        ADD_FAILURE() << *e;
+        return nullptr;
+    }
+    return std::move(std::get<std::unique_ptr<EngineThread>>(made));
+}
+
+/// Waits (up to `timeout` s) until the newest frame satisfies `pred`; returns it.
+template <class Pred>
+bool wait_for(EngineThread& e, Pred pred, double timeout = 60) {
+    const auto t0 = std::chrono::steady_clock::now();
+    while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < timeout) {
+        e.frames().acquire();
+        if (pred(e.frames().front())) return true;
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    return false;
+}
+
+}  // namespace
+
+TEST(TripleBuffer, ReaderGetsTheNewestAndKeepsItsOwn) {
+    TripleBuffer<int> tb;
+    EXPECT_FALSE(tb.acquire());  // nothing published
+    tb.back() = 1;
+    tb.publish();
+    tb.back() = 2;
+    tb.publish();  // 1 is dropped: the reader only ever wants the newest
+    EXPECT_TRUE(tb.fresh());
+    EXPECT_TRUE(tb.acquire());
+    EXPECT_EQ(tb.front(), 2);
+    EXPECT_FALSE(tb.acquire());  // nothing newer: the reader keeps 2
+    EXPECT_EQ(tb.front(), 2);
+    tb.back() = 3;  // the writer's buffer is never the reader's
+    EXPECT_EQ(tb.front(), 2);
+    tb.publish();
+    EXPECT_TRUE(tb.acquire());
+    EXPECT_EQ(tb.front(), 3);
+    EXPECT_EQ(tb.published(), 3u);
+}
+
+TEST(CommandQueue, DrainsEverythingInPushOrder) {
+    CommandQueue q;
+    std::vector<std::thread> pushers;
+    for (int t = 0; t < 3; ++t)
+        pushers.emplace_back([&q] {
+            for (int i = 0; i < 200; ++i) q.push(Command::Kind::step);
+        });
+    std::vector<std::pair<std::uint64_t, Command>> got, all;
+    for (int k = 0; k < 50; ++k) {
+        q.drain(got);
+        all.insert(all.end(), got.begin(), got.end());
+    }
+    for (auto& t : pushers) t.join();
+    q.drain(got);
+    all.insert(all.end(), got.begin(), got.end());
+    ASSERT_EQ(all.size(), 600u);
+    for (std::size_t i = 0; i < all.size(); ++i) EXPECT_EQ(all[i].first, i + 1);  // sequence = order of pushing
+}
+
+// Commands reach the simulation only between steps, in the order they were posted; a paused
+// engine takes exactly the steps asked for.
+TEST(EngineThread, CommandsApplyBetweenStepsInOrder) {
+    EngineOptions o = small_options();
+    o.start_paused = true;
+    auto e = make_engine(o);
+    ASSERT_TRUE(e);
+    e->start();
+    ASSERT_TRUE(wait_for(*e, [](const EngineFrame& f) { return f.info.state == "paused"; }));
+    const std::uint64_t s0 = e->frames().front().snap.steps;
+    e->post(Command::steps(25));
+    const std::uint64_t last = e->post(Command::Kind::pause);
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= last; }));
+    // The pause right after the step command stops it before its 25 steps are done, or the 25
+    // ran first: either way the log is in order. Now 25 steps alone:
+    ASSERT_TRUE(wait_for(*e, [](const EngineFrame& f) { return f.info.state == "paused"; }));
+    e->frames().acquire();
+    const std::uint64_t s1 = e->frames().front().snap.steps;
+    EXPECT_GE(s1, s0);
+    const std::uint64_t st = e->post(Command::steps(25));
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= st && f.info.state == "paused" && f.snap.steps >= s1 + 25; }));
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    e->frames().acquire();
+    EXPECT_EQ(e->frames().front().snap.steps, s1 + 25);  // exactly: paused again after them
+
+    // A burst of commands while running.
+    e->post(Command::Kind::resume);
+    std::vector<std::uint64_t> seqs;
+    for (int i = 0; i < 40; ++i) {
+        Command c;
+        c.kind = i % 2 ? Command::Kind::set_colour : Command::Kind::set_speed;
+        c.field = i % 4 == 1 ? ColourField::diameter : ColourField::speed;
+        c.number = 0;
+        seqs.push_back(e->post(c));
+        if (i % 7 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(3));
+    }
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= seqs.back(); }));
+    e->stop();
+    const auto log = e->applied();
+    ASSERT_GE(log.size(), 44u);
+    for (std::size_t i = 0; i < log.size(); ++i) {
+        EXPECT_TRUE(log[i].between_steps) << "command " << log[i].seq << " applied inside a step";
+        if (i) {
+            EXPECT_EQ(log[i].seq, log[i - 1].seq + 1) << "out of order";
+            EXPECT_GE(log[i].step, log[i - 1].step);
+        }
+    }
+}
+
+// Live keys apply to the running simulation; the others wait for a refill, which clears them;
+// a refused change is reported and its old value handed back.
+TEST(EngineThread, LiveChangesRefillChangesAndRefusals) {
+    auto e = make_engine(small_options());
+    ASSERT_TRUE(e);
+    ASSERT_TRUE(e->frames().acquire());  // create() published the first snapshot
+    EXPECT_EQ(e->frames().front().info.run_id, 1);
+    e->start();
+    auto set = [&](const std::string& k, const std::string& v) {
+        return e->post(Command::set(k, v));
+    };
+    const auto a = set("contact.particle_particle.friction", "0.3");
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= a; }));
+    EXPECT_TRUE(e->frames().front().info.pending_refill.empty());
+    const auto b = set("psd.sigma_over_mu", "0.5");
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= b; }));
+    EXPECT_EQ(e->frames().front().info.pending_refill, std::vector<std::string>{"psd.sigma_over_mu"});
+    EXPECT_NE(e->frames().front().info.message.find("next refill"), std::string::npos);
+    // dt far above the critical time step: refused (the scene does not allow large dt), old value back.
+    const auto c = set("simulation.dt", "0.001");
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= c; }));
+    const EngineInfo& in = e->frames().front().info;
+    EXPECT_TRUE(in.message_error);
+    EXPECT_NE(in.message.find("dt"), std::string::npos) << in.message;
+    ASSERT_EQ(in.reverted.size(), 1u);
+    EXPECT_EQ(in.reverted[0].rfind("simulation.dt=", 0), 0u);
+    EXPECT_LT(in.dt.dt, 1e-4);
+    // Out of range: refused by the parameter record.
+    const auto d = set("contact.particle_wall.restitution", "1.5");
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= d; }));
+    EXPECT_NE(e->frames().front().info.message.find("restitution"), std::string::npos);
+    const auto r = e->post(Command::Kind::refill);
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= r; }));
+    EXPECT_EQ(e->frames().front().info.run_id, 2);
+    EXPECT_TRUE(e->frames().front().info.pending_refill.empty());
+    EXPECT_EQ(e->frames().front().info.label, "sigma/mu = 0.50");
+    e->stop();
+    const auto log = e->applied();
+    ASSERT_EQ(log.size(), 5u);
+    EXPECT_TRUE(log[0].accepted);
+    EXPECT_TRUE(log[1].accepted);
+    EXPECT_FALSE(log[2].accepted);
+    EXPECT_FALSE(log[3].accepted);
+    EXPECT_TRUE(log[4].accepted);
+}
+
+// The whole cycle the GUI drives: fill, wait settled, open, discharge to the end, record the
+// run; closing the outlet mid-way stops the flow without losing a particle.
+TEST(EngineThread, FillOpenCloseAndFinish) {
+    auto e = make_engine(small_options());
+    ASSERT_TRUE(e);
+    e->start();
+    ASSERT_TRUE(wait_for(*e, [](const EngineFrame& f) { return f.info.settled; }, 300));
+    std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    e->frames().acquire();
+    const auto& f0 = e->frames().front();
+    EXPECT_FALSE(f0.info.outlet_open);  // waits for the command
+    EXPECT_FALSE(f0.info.running);
+    const std::size_t n0 = f0.info.particles;
+    e->post(Command::Kind::open_outlet);
+    ASSERT_TRUE(wait_for(*e, [](const EngineFrame& f) { return f.snap.discharged_count >= 20; }, 300));
+    const auto cl = e->post(Command::Kind::close_outlet);
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= cl; }));
+    e->frames().acquire();
+    const std::size_t out_closed = e->frames().front().snap.discharged_count;
+    EXPECT_FALSE(e->frames().front().info.outlet_open);
+    // Let what was below the outlet leave; then nothing more may.
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+    e->frames().acquire();
+    const std::size_t out_a = e->frames().front().snap.discharged_count;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+    e->frames().acquire();
+    const auto& fc = e->frames().front();
+    EXPECT_EQ(fc.snap.discharged_count, out_a) << "particles left through a closed outlet";
+    EXPECT_GE(out_a, out_closed);
+    EXPECT_EQ(fc.info.particles + fc.snap.discharged_count, n0);
+    EXPECT_NE(fc.info.state, "done");  // closed time does not count as a stall
+    e->post(Command::Kind::open_outlet);
+    ASSERT_TRUE(wait_for(*e, [](const EngineFrame& f) { return f.info.state == "done"; }, 600));
+    ASSERT_TRUE(wait_for(*e, [](const EngineFrame& f) { return f.info.finished_runs == 1; }));
+    e->stop();
+    const auto runs = e->finished();
+    ASSERT_EQ(runs.size(), 1u);
+    EXPECT_GT(runs[0].results.discharge_rate, 0);
+    EXPECT_EQ(runs[0].results.particles_lost, 0u);
+    EXPECT_EQ(runs[0].label, "sigma/mu = 0.20");
+    EXPECT_FALSE(runs[0].t.empty());
+}
+
+TEST(Script, ParsesEveryWhenAndAction) {
+    std::vector<ScriptAction> s;
+    const std::string text = "# demo\nnow set psd.sigma_over_mu 0.5   # wider\n+1.5 refill\nsettled open\nopened+0.2 screenshot a.png\n"
+                             "t=3 speed max\ndone quit\n";
+    ASSERT_FALSE(parse_script(text, "demo.txt", s));
+    ASSERT_EQ(s.size(), 6u);
+    EXPECT_EQ(s[0].action, "set");
+    EXPECT_EQ(s[0].args, (std::vector<std::string>{"psd.sigma_over_mu", "0.5"}));
+    EXPECT_EQ(s[1].when, ScriptAction::When::wall_after);
+    EXPECT_DOUBLE_EQ(s[1].seconds, 1.5);
+    EXPECT_EQ(s[2].when, ScriptAction::When::settled);
+    EXPECT_EQ(s[3].when, ScriptAction::When::opened_after);
+    EXPECT_EQ(s[4].when, ScriptAction::When::sim_time);
+    EXPECT_EQ(s[5].line, 7);
+    ScriptClock c;
+    EXPECT_FALSE(script_due(s[1], c));
+    c.wall_since_previous = 1.6;
+    EXPECT_TRUE(script_due(s[1], c));
+    EXPECT_FALSE(script_due(s[3], c));  // not open
+    c.since_open = 0.25;
+    EXPECT_TRUE(script_due(s[3], c));
+    EXPECT_FALSE(script_due(s[5], c));
+    c.done = true;
+    EXPECT_TRUE(script_due(s[5], c));
+}
+
+TEST(Script, ErrorsNameTheLineAndTheFix) {
+    std::vector<ScriptAction> s;
+    auto err = parse_script("now refill\nnow explode\n", "x.txt", s);
+    ASSERT_TRUE(err);
+    EXPECT_NE(err->message.find("x.txt:2"), std::string::npos);
+    EXPECT_NE(err->message.find("allowed: set, refill"), std::string::npos) << err->message;
+    err = parse_script("soon refill\n", "x.txt", s);
+    ASSERT_TRUE(err);
+    EXPECT_NE(err->message.find("+SECONDS"), std::string::npos);
+    err = parse_script("+x refill\n", "x.txt", s);
+    ASSERT_TRUE(err);
+    err = parse_script("now set psd.sigma_over_mu\n", "x.txt", s);
+    ASSERT_TRUE(err);
+    EXPECT_NE(err->message.find("set KEY VALUE"), std::string::npos);
+    EXPECT_TRUE(load_script("/nonexistent/script.txt", s));
+}
+
+// `hopperdem gui` without a display: one line that points to `hopperdem render`; bad options
+// are refused before any window opens.
+TEST(GuiCli, NoDisplayAndBadOptions) {
+    std::string out;
+    EXPECT_EQ(hoptest::run_hopperdem("gui " + kCiSmall, &out, "env -u DISPLAY -u WAYLAND_DISPLAY"), 1);
+    EXPECT_NE(out.find("needs a display"), std::string::npos) << out;
+    EXPECT_NE(out.find("hopperdem render"), std::string::npos) << out;
+    EXPECT_EQ(hoptest::run_hopperdem("gui " + kCiSmall + " --colour pink", &out, "env -u DISPLAY"), 2);
+    EXPECT_NE(out.find("allowed: diameter"), std::string::npos) << out;
+    EXPECT_EQ(hoptest::run_hopperdem("gui " + kCiSmall + " --set psd.sigma_over_mu=9", &out, "env -u DISPLAY"), 2);
+    EXPECT_NE(out.find("psd.sigma_over_mu"), std::string::npos) << out;
+    const auto bad = fs::temp_directory_path() / "hopperdem_bad_script.txt";
+    std::ofstream(bad) << "now jump\n";
+    EXPECT_EQ(hoptest::run_hopperdem("gui " + kCiSmall + " --script " + bad.string(), &out, "env -u DISPLAY"), 2);
+    EXPECT_NE(out.find("unknown action 'jump'"), std::string::npos) << out;
+}
+
+// The window under Xvfb, driven by a script on ci-small: it fills, opens, discharges, takes a
+// screenshot and quits with 0. The screenshot shows particles in the scene area (many colours of
+// the colour map, not the grey background or walls) and the discharge curve in the plot panel.
+TEST(GuiXvfb, ScriptedRunShowsParticlesAndPlots) {
+    hoptest::Xvfb display(96);
+    if (!display.available()) GTEST_SKIP() << "no DISPLAY and no Xvfb";
+    const auto dir = fs::temp_directory_path() / "hopperdem_gui_smoke";
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const auto shot = dir / "shot.png", layout = dir / "layout.json", script = dir / "script.txt";
+    std::ofstream(script) << "now speed max\nsettled open\nopened+0.15 screenshot " << shot.string() << "\nnow quit\n";
+    std::string out;
+    const int rc = hoptest::run_hopperdem("gui " + kCiSmall + " --script " + script.string() + " --layout-out " + layout.string() +
+                                              " --size 1280x720 --threads 1",
+                                          &out);
+    ASSERT_EQ(rc, 0) << out;
+    int W = 0, H = 0;
+    std::vector<std::uint8_t> rgb;
+    ASSERT_TRUE(read_png(shot.string(), W, H, rgb)) << out;
+    ASSERT_EQ(W, 1280);
+    ASSERT_EQ(H, 720);
+    std::ifstream lf(layout);
+    std::stringstream ls;
+    ls << lf.rdbuf();
+    const std::string js = ls.str();
+    auto rect = [&](const std::string& name) {
+        const std::regex re("\"" + name + "\": \\[([-0-9.e]+), ([-0-9.e]+), ([-0-9.e]+), ([-0-9.e]+)\\]");
+        std::smatch m;
+        EXPECT_TRUE(std::regex_search(js, m, re)) << name << " in " << js;
+        return std::array<int, 4>{int(std::stod(m[1])), int(std::stod(m[2])), int(std::stod(m[3])), int(std::stod(m[4]))};
+    };
+    const auto scene = rect("scene"), plot = rect("mass_plot");
+    // Particles: pixels far from grey (saturated colours of viridis) in the scene area.
+    std::size_t coloured = 0;
+    std::set<int> hues;
+    for (int y = scene[1]; y < scene[3]; ++y)
+        for (int x = scene[0]; x < scene[2]; ++x) {
+            const std::uint8_t* p = &rgb[(std::size_t(y) * W + x) * 3];
+            const int mx = std::max({p[0], p[1], p[2]}), mn = std::min({p[0], p[1], p[2]});
+            if (mx - mn > 40) {
+                ++coloured;
+                hues.insert((p[0] / 32) * 64 + (p[1] / 32) * 8 + p[2] / 32);
+            }
+        }
+    EXPECT_GT(coloured, 20000u) << "too few particle pixels in the scene area";
+    EXPECT_GE(hues.size(), 6u) << "the particles should show several colours of the map";
+    // The plot panel: the current discharge curve (the palette's first colour, 255 196 61).
+    std::size_t curve = 0;
+    for (int y = plot[1]; y < plot[3]; ++y)
+        for (int x = plot[0]; x < plot[2]; ++x) {
+            const std::uint8_t* p = &rgb[(std::size_t(y) * W + x) * 3];
+            if (std::abs(p[0] - 255) < 30 && std::abs(p[1] - 196) < 30 && std::abs(p[2] - 61) < 40) ++curve;
+        }
+    EXPECT_GT(curve, 150u) << "no discharge curve in the plot panel";
+    EXPECT_NE(out.find("frames drawn"), std::string::npos);
+}
