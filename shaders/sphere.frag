@@ -6,6 +6,9 @@
 // With u_aa (a multisampled target with alpha-to-coverage), alpha falls from 1 to 0 across
 // the silhouette's last pixel, which the hardware turns into partial sample coverage: smooth
 // edges without sorting and without shading every sample.
+// With FAST_DEPTH (the GUI on a software renderer) the true depth is not written: a sphere
+// keeps its quad's depth (its nearest point), which lets the depth test reject hidden
+// fragments before they are shaded; the spheres are then drawn front to back.
 in vec3 v_pos;
 flat in vec3 v_centre;
 flat in float v_radius;
@@ -21,7 +24,7 @@ uniform float u_shininess;
 uniform bool u_aa;
 
 out vec4 frag_colour;
-#ifdef GL_ARB_conservative_depth
+#if defined(GL_ARB_conservative_depth) && !defined(FAST_DEPTH)
 layout(depth_greater) out float gl_FragDepth;
 #endif
 
@@ -44,8 +47,10 @@ void main() {
     float t = h >= 0.0 ? -b - sqrt(h) : -b;
     vec3 hit = ro + t * rd;
     vec3 n = normalize(hit - v_centre);
+#ifndef FAST_DEPTH
     vec4 clip = u_proj * vec4(hit, 1.0);
     gl_FragDepth = 0.5 * (clip.z / clip.w) + 0.5;
+#endif
 
     vec3 V = -rd;
     vec3 H = normalize(u_light + V);

@@ -8,6 +8,10 @@
 #include <cstdio>
 #include <sstream>
 
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 namespace hopperapp {
 
 namespace {
@@ -263,6 +267,8 @@ void EngineThread::publish(bool force) {
     in.realtime_factor = realtime_factor_;
     in.ns_per_particle_step = ns_per_ps_;
     in.steps_per_second = steps_per_s_;
+    in.total_step_seconds = total_step_s_;
+    in.total_particle_steps = total_ps_;
     in.run_id = run_id_;
     in.label = fill_label();
     in.series_ke.clear();
@@ -298,6 +304,11 @@ void EngineThread::publish(bool force) {
 }
 
 void EngineThread::loop() {
+    if (opt_.nice > 0) {
+        // This thread only (Linux: a thread is a task with its own nice value); the engine's
+        // worker threads, if any, are created by its pool from... the main thread, and keep theirs.
+        setpriority(PRIO_PROCESS, id_t(syscall(SYS_gettid)), opt_.nice);
+    }
     std::vector<std::pair<std::uint64_t, Command>> cmds;
     reset_pacing();
     rate_wall0_ = now_s();
@@ -359,6 +370,8 @@ void EngineThread::loop() {
         rate_step_time_ += t1 - t0;
         rate_particle_steps_ += double(n);
         rate_steps_ += 1;
+        total_step_s_ += t1 - t0;
+        total_ps_ += double(n);
         if (st != hopper::StepStatus::ok) {
             const hopper::StepReport& rep = hop ? hop->report() : s->report();
             std::ostringstream o;

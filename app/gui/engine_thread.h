@@ -111,6 +111,8 @@ struct EngineInfo {
     double realtime_factor = 0;         ///< measured simulated s per wall s (last second)
     double ns_per_particle_step = 0;    ///< measured (last second)
     double steps_per_second = 0;
+    double total_step_seconds = 0;      ///< wall time inside steps since the start (unit: s)
+    double total_particle_steps = 0;    ///< particles x steps since the start
     std::size_t particles = 0;
     int threads = 1;
     hopper::TimeStepInfo dt;            ///< dt in use and the critical time steps of the particles present
@@ -154,6 +156,9 @@ struct EngineOptions {
     bool auto_open = false;               ///< the GUI waits for its Open command by default
     double publish_interval = 1.0 / 120;  ///< wall seconds between snapshots, at most
     ColourField field = ColourField::speed;
+    /// Scheduling niceness of the engine thread (Linux, per thread): > 0 lets the render
+    /// thread have the cores first when the GL renderer itself runs on the CPU (llvmpipe).
+    int nice = 0;
 };
 
 class EngineThread {
@@ -227,6 +232,7 @@ private:
     // Rates over a sliding second.
     double rate_wall0_ = 0, rate_sim0_ = 0, rate_step_time_ = 0, rate_particle_steps_ = 0, rate_steps_ = 0;
     double realtime_factor_ = 0, ns_per_ps_ = 0, steps_per_s_ = 0;
+    double total_step_s_ = 0, total_ps_ = 0;
 
     mutable std::mutex log_m_;
     std::vector<AppliedCommand> applied_;

@@ -3,6 +3,7 @@
 #include "gui/engine_thread.h"
 #include "gui/plot.h"
 #include "gui/script.h"
+#include "gui/ui_layer.h"
 #include "render/frame.h"
 #include "render/gl.h"
 #include "render/glfw_context.h"
@@ -109,7 +110,8 @@ public:
 
 private:
     // --- one frame ---
-    void draw_frame(const EngineFrame& fr, int W, int H);
+    /// `ui_now`: render the interface layer this frame (else the cached one is reused).
+    void draw_frame(const EngineFrame& fr, int W, int H, bool ui_now);
     void controls_panel(const EngineFrame& fr);
     void plots_panel(const EngineFrame& fr);
     void status_bar(const EngineFrame& fr, int W, int H);
@@ -118,6 +120,7 @@ private:
     void handle_keys(const EngineFrame& fr);
     void handle_mouse(const EngineFrame& fr, int W, int H);
     void frame_camera(const Snapshot& snap, int W, int H);
+    void scene_area(int W, int H, int& x, int& y, int& w, int& h) const;
     // --- actions ---
     bool commit(const std::string& key, const std::string& value);
     void post(Command c) { last_posted_ = engine_->post(std::move(c)); }
@@ -141,6 +144,10 @@ private:
     std::unique_ptr<GlfwContext> ctx_;
     std::unique_ptr<FrameRenderer> frame_;
     std::unique_ptr<ImGuiGl3Renderer> imgui_gl_;
+    std::unique_ptr<UiLayer> ui_layer_;
+    double ui_interval_ = 0.2;  ///< the interface layer is redrawn at most this often without input (unit: s)
+    double last_ui_ = -1;
+    std::size_t ui_renders_ = 0;
     ImGuiContext* imgui_ = nullptr;
     float s_ = 1;                        ///< interface scale
     View view_ = View::side;
@@ -162,12 +169,16 @@ private:
     int movie_w_ = 0, movie_h_ = 0;
     double speed_ = 1;
     bool auto_open_ = false;
+    bool exact_depth_ = true;
     // Panels in the last frame (pixels), for the camera framing and --layout-out.
     ImVec4 controls_rect_{0, 0, 0, 0}, plots_rect_{0, 0, 0, 0}, mass_plot_rect_{0, 0, 0, 0}, status_rect_{0, 0, 0, 0};
     // Frame statistics.
     double fps_ = 0;
     std::size_t frames_drawn_ = 0, frames_skipped_ = 0;
-    double fps_t0_ = 0;
+    /// HOPPER_GUI_PROFILE: glFinish after each part of a frame, to time it, and every frame redrawn.
+    bool profile_ = std::getenv("HOPPER_GUI_PROFILE") != nullptr;
+    double prof_[4] = {0, 0, 0, 0};  ///< seconds: interface build, scene draw, interface draw, swap
+    double fps_t0_ = 0, start_wall_ = 0, fps_mean_ = 0, engine_ns_ = 0;
     std::size_t fps_frames_ = 0;
     std::string renderer_name_;
     // PSD histogram of the particles present (recomputed when the snapshot changes).
@@ -278,16 +289,30 @@ void GuiApp::write_layout(int W, int H) {
       << ",\n  \"plots\": " << rect(plots_rect_) << ",\n  \"mass_plot\": " << rect(mass_plot_rect_)
       << ",\n  \"status\": " << rect(status_rect_) << ",\n  \"scene\": "
       << rect(ImVec4(controls_rect_.z, 0, plots_rect_.x, status_rect_.y)) << ",\n  \"frames_drawn\": " << frames_drawn_
-      << ",\n  \"frames_skipped\": " << frames_skipped_ << ",\n  \"finished_runs\": " << finished_.size()
+      << ",\n  \"frames_skipped\": " << frames_skipped_ << ",\n  \"fps_mean\": " << fps_mean_
+      << ",\n  \"engine_ns_per_particle_step\": " << engine_ns_ << ",\n  \"finished_runs\": " << finished_.size()
       << ",\n  \"renderer\": \"" << renderer_name_ << "\"\n}\n";
 }
 
+void GuiApp::scene_area(int W, int H, int& x, int& y, int& w, int& h) const {
+    // Between the panels (as laid out in the last frame; estimates before the first).
+    const float left = controls_rect_.z > 0 ? controls_rect_.z : 360 * s_;
+    const float right = plots_rect_.x > 0 ? plots_rect_.x : float(W) - 470 * s_;
+    const float bottom = status_rect_.y > 0 ? status_rect_.y : float(H) - 30 * s_;
+    x = int(left);
+    w = std::max(16, int(right) - x);
+    h = std::max(16, int(bottom));
+    y = H - h;  // GL: lower-left origin
+}
+
 void GuiApp::frame_camera(const Snapshot& snap, int W, int H) {
-    const float x0 = controls_rect_.z > 0 ? controls_rect_.z / float(W) : 0.22f;
-    const float x1 = plots_rect_.x > 0 ? plots_rect_.x / float(W) - 0.06f : 0.66f;
-    const float aspect = float(W) / float(std::max(H, 1));
+    int x, y, w, h;
+    scene_area(W, H, x, y, w, h);
+    const float aspect = float(w) / float(h);
+    // Leave room on the right for the colour bar.
+    const float x1 = std::max(0.5f, 1.0f - 130 * s_ / float(w));
     frame_->set_view(view_);
-    frame_->set_camera(Camera::named(view_, FrameRenderer::frame_box(snap), aspect, x0, std::max(x0 + 0.1f, x1)));
+    frame_->set_camera(Camera::named(view_, FrameRenderer::frame_box(snap), aspect, 0.0f, x1));
     camera_framed_ = true;
 }
 
@@ -301,7 +326,9 @@ void GuiApp::handle_mouse(const EngineFrame& fr, int W, int H) {
         moved = true;
     }
     if (ImGui::IsMouseDragging(ImGuiMouseButton_Right) || ImGui::IsMouseDragging(ImGuiMouseButton_Middle)) {
-        cam.pan(-io.MouseDelta.x / float(std::max(H, 1)), io.MouseDelta.y / float(std::max(H, 1)));
+        int vx, vy, vw, vh;
+        scene_area(W, H, vx, vy, vw, vh);
+        cam.pan(-io.MouseDelta.x / float(vh), io.MouseDelta.y / float(vh));
         moved = true;
     }
     if (io.MouseWheel != 0) {
@@ -445,7 +472,8 @@ void GuiApp::controls_panel(const EngineFrame& fr) {
         ImGui::TextColored(large ? ImVec4(1, 0.45f, 0.35f, 1) : ImVec4(0.7f, 0.9f, 0.7f, 1), "dt = %.3g s = %.2f x Rayleigh%s", dt.dt,
                            ratio, large ? "  (too large)" : "");
         ImGui::TextDisabled("critical: Rayleigh %.3g s (d_min %.2f mm)", dt.rayleigh, dt.d_min * 1e3);
-        ImGui::TextDisabled("safe <= %.3g s; Hertz contact %.3g s = %.0f steps", dt.safe, dt.hertz, dt.steps_per_contact);
+        ImGui::TextDisabled("safe dt <= %.3g s (dt_safety x Rayleigh)", dt.safe);
+        ImGui::TextDisabled("Hertz contact %.3g s at %.2f m/s = %.0f steps", dt.hertz, dt.impact_speed, dt.steps_per_contact);
     }
 
     // --- view ---
@@ -488,6 +516,10 @@ void GuiApp::controls_panel(const EngineFrame& fr) {
         ImGui::RadioButton("off", &cut, 2);
         cut_ = CutMode(cut);
         frame_->set_cut(cut_);
+        if (ImGui::Checkbox("exact sphere depth", &exact_depth_)) frame_->set_exact_depth(exact_depth_);
+        if (ImGui::IsItemHovered())
+            ImGui::SetTooltip("Each fragment writes its sphere's true depth (exact intersections).\nOff: faster on a software "
+                              "renderer (llvmpipe), spheres drawn front to back.");
         ImGui::TextDisabled("drag: orbit, right-drag: pan, wheel: zoom,\ndouble-click: frame again");
     }
     if (ImGui::CollapsingHeader("Record")) {
@@ -691,7 +723,8 @@ void GuiApp::help_panel() {
     ImGui::End();
 }
 
-void GuiApp::draw_frame(const EngineFrame& fr, int W, int H) {
+void GuiApp::draw_frame(const EngineFrame& fr, int W, int H, bool ui_now) {
+    const double t0 = glfwGetTime();
     ImGui_ImplGlfw_NewFrame();
     ImGui::NewFrame();
     handle_keys(fr);
@@ -712,15 +745,33 @@ void GuiApp::draw_frame(const EngineFrame& fr, int W, int H) {
         frame_camera(fr.snap, W, H);
         view_changed_ = false;
     }
-    // The scene first (it resolves into the default framebuffer), then the interface on top.
-    frame_->render(fr.snap);
     const ColourRange& cr = frame_->last_range();
     const ImGuiWindowFlags flags = ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings |
                                    ImGuiWindowFlags_NoInputs | ImGuiWindowFlags_NoFocusOnAppearing | ImGuiWindowFlags_NoNav;
     colour_bar_window(fr.snap.field, cr, s_, int(plots_rect_.x), int(status_rect_.y),
                       cr.automatic ? (field_info(fr.snap.field).is_signed ? "auto: +-p99 of |value|" : "auto: p1 to p99") : "fixed", flags);
     ImGui::Render();
-    imgui_gl_->render(ImGui::GetDrawData());
+    const double t1 = glfwGetTime();
+    // The scene between the panels (what they cover is only cleared), then the interface.
+    int x, y, w, h;
+    scene_area(W, H, x, y, w, h);
+    frame_->set_viewport(x, y, w, h);
+    gl::Disable(GL_SCISSOR_TEST);
+    gl::ClearColor(0.118f, 0.129f, 0.165f, 1.0f);
+    gl::Clear(GL_COLOR_BUFFER_BIT);
+    frame_->render(fr.snap);
+    if (profile_) gl::Finish();
+    const double t2 = glfwGetTime();
+    if (ui_now || !ui_layer_->valid()) {
+        ui_layer_->update(ImGui::GetDrawData(), *imgui_gl_, W, H);
+        ++ui_renders_;
+    }
+    ui_layer_->composite(W, H, {controls_rect_, plots_rect_, status_rect_}, ImVec4(float(x), 0.0f, float(x + w), float(h)));
+    if (profile_) gl::Finish();
+    const double t3 = glfwGetTime();
+    prof_[0] += t1 - t0;
+    prof_[1] += t2 - t1;
+    prof_[2] += t3 - t2;
 }
 
 void GuiApp::run_script(const EngineFrame& fr) {
@@ -808,6 +859,8 @@ int GuiApp::run() {
     eo.start_paused = opt_.paused;
     eo.auto_open = opt_.auto_open;
     eo.field = field_;
+    const bool software = renderer_name_.find("llvmpipe") != std::string::npos || renderer_name_.find("softpipe") != std::string::npos;
+    eo.nice = software ? 10 : 0;
     auto made = EngineThread::create(eo);
     if (auto* e = std::get_if<std::string>(&made)) {
         std::cerr << "error: " << *e << "\n";
@@ -822,6 +875,10 @@ int GuiApp::run() {
     fs_.overlay = false;
     fs_.samples = opt_.samples;
     fs_.cut = cut_;
+    // A software renderer shades every hidden fragment of a sphere that writes its own depth;
+    // the GUI then draws spheres with their quads' depth, front to back (docs/gui.md).
+    exact_depth_ = opt_.exact_depth || renderer_name_.find("llvmpipe") == std::string::npos;
+    fs_.exact_depth = exact_depth_;
     try {
         frame_ = std::make_unique<FrameRenderer>(*ctx_, fs_);
     } catch (const std::exception& e) {
@@ -844,15 +901,17 @@ int GuiApp::run() {
     st.WindowRounding = 0;
     st.FrameRounding = 3;
     st.ScaleAllSizes(s_);
-    st.Colors[ImGuiCol_WindowBg].w = 0.88f;
+    st.Colors[ImGuiCol_WindowBg].w = 1.0f;  // opaque panels: the scene is drawn between them
     ImGui_ImplGlfw_InitForOpenGL(ctx_->window(), true);
     imgui_gl_ = std::make_unique<ImGuiGl3Renderer>();
+    ui_layer_ = std::make_unique<UiLayer>();
 
     // Wake the event loop when a snapshot arrives (glfwPostEmptyEvent is thread-safe).
     engine_->set_on_publish([] { glfwPostEmptyEvent(); });
     engine_->start();
     script_prev_wall_ = glfwGetTime();
     fps_t0_ = glfwGetTime();
+    start_wall_ = glfwGetTime();
 
     const double frame_interval = opt_.fps_cap > 0 ? 1.0 / opt_.fps_cap : 0.0;
     double next_frame = 0;
@@ -920,16 +979,21 @@ int GuiApp::run() {
             }
         }
         run_script(fr);
-        const bool need = fresh || ui_frames > 0 || view_changed_ || !pending_shots_.empty() || quit_;
+        const bool need = fresh || ui_frames > 0 || view_changed_ || !pending_shots_.empty() || quit_ || profile_;
         if (!need) {
             ++frames_skipped_;
             glfwWaitEventsTimeout(0.25);  // a snapshot, an input event or a quarter second
             continue;
         }
+        const double tu = glfwGetTime();
+        const bool ui_now = ui_frames > 0 || tu - last_ui_ >= ui_interval_ || !pending_shots_.empty() || movie_.is_open() || view_changed_;
+        if (ui_now) last_ui_ = tu;
         if (ui_frames > 0) --ui_frames;
-        draw_frame(fr, sz.width, sz.height);
+        draw_frame(fr, sz.width, sz.height, ui_now);
         capture(sz.width, sz.height);
+        const double ts = glfwGetTime();
         glfwSwapBuffers(ctx_->window());
+        prof_[3] += glfwGetTime() - ts;
         ++frames_drawn_;
         ++fps_frames_;
         const double t = glfwGetTime();
@@ -942,10 +1006,23 @@ int GuiApp::run() {
     }
     engine_->stop();
     stop_movie();
+    engine_->frames().acquire();
+    const EngineInfo& last = engine_->frames().front().info;
+    const double wall = glfwGetTime() - start_wall_;
+    fps_mean_ = wall > 0 ? double(frames_drawn_) / wall : 0.0;
+    engine_ns_ = last.total_particle_steps > 0 ? 1e9 * last.total_step_seconds / last.total_particle_steps : 0.0;
     const auto sz = ctx_->size();
     write_layout(sz.width, sz.height);
-    std::fprintf(stderr, "hopperdem gui: %zu frames drawn, %zu loop turns with nothing new (not redrawn); renderer %s\n", frames_drawn_,
-                 frames_skipped_, renderer_name_.c_str());
+    std::fprintf(stderr,
+                 "hopperdem gui: %.1f s wall, %zu frames drawn (%.1f fps), %zu loop turns with nothing new (not redrawn); engine %.1f ns "
+                 "per particle-step on %d threads, simulated %.4f s; renderer %s\n",
+                 wall, frames_drawn_, fps_mean_, frames_skipped_, engine_ns_, last.threads, engine_->frames().front().snap.time,
+                 renderer_name_.c_str());
+    if (frames_drawn_ > 0)
+        std::fprintf(stderr, "hopperdem gui: per frame: interface %.1f ms, scene %.1f ms, interface layer %.1f ms (redrawn in %zu of %zu frames), swap %.1f ms%s\n",
+                     1e3 * prof_[0] / double(frames_drawn_), 1e3 * prof_[1] / double(frames_drawn_), 1e3 * prof_[2] / double(frames_drawn_),
+                     ui_renders_, frames_drawn_, 1e3 * prof_[3] / double(frames_drawn_), profile_ ? " (HOPPER_GUI_PROFILE: glFinish after each)" : "");
+    ui_layer_.reset();
     imgui_gl_.reset();
     ImGui_ImplGlfw_Shutdown();
     ImGui::DestroyContext(imgui_);
@@ -1001,6 +1078,7 @@ std::function<int()> add_gui_command(CLI::App& app) {
     cmd->add_option("--samples", opt->samples, "Multisampling of the scene, 1 to 16 (default 1: llvmpipe pays for each sample)");
     cmd->add_flag("--auto-open", opt->auto_open, "Open the outlet by itself once the bed has settled (default: wait for O)");
     cmd->add_flag("--paused", opt->paused, "Start paused");
+    cmd->add_flag("--exact-depth", opt->exact_depth, "Exact sphere depth also on a software renderer (slower on llvmpipe)");
     cmd->add_option("--layout-out", opt->layout_out, "Write the panel rectangles and frame counts as JSON at exit (tests)");
     return [cmd, opt]() -> int {
         if (!*cmd) return -1;

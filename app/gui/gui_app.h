@@ -25,6 +25,7 @@ struct GuiOptions {
     int samples = 1;                 ///< multisampling of the scene (1: off; llvmpipe pays for it)
     bool auto_open = false;          ///< open the outlet by itself once settled
     bool paused = false;
+    bool exact_depth = false;        ///< exact sphere depth even on llvmpipe
     std::string layout_out;          ///< tests: write the panel rectangles (JSON) here at exit
 };
 

@@ -126,7 +126,8 @@ void FrameRenderer::ensure_target(int width, int height) {
 
 void FrameRenderer::render(const Snapshot& snap) {
     const auto sz = context_.size();
-    const int W = sz.width, H = sz.height;
+    const bool part = vp_.w > 0 && vp_.h > 0;
+    const int W = part ? vp_.w : sz.width, H = part ? vp_.h : sz.height;
     const float aspect = float(W) / float(std::max(H, 1));
     if (!camera_ || !std::isfinite(wall_top_)) {
         const Box box = frame_box(snap);
@@ -170,6 +171,14 @@ void FrameRenderer::render(const Snapshot& snap) {
         instances_[n++] = {c[0], c[1], c[2], snap.radius[i], {rgb[0], rgb[1], rgb[2], 255}};
     }
     instances_.resize(n);
+    opt.exact_depth = settings_.exact_depth;
+    if (!settings_.exact_depth) {
+        // Front to back, so that the depth test rejects what is hidden before it is shaded.
+        const Eigen::Vector3f eye = cam.eye(), fwd = cam.forward();
+        std::sort(instances_.begin(), instances_.end(), [&](const SphereInstance& a, const SphereInstance& b) {
+            return fwd.dot(Eigen::Vector3f(a.x, a.y, a.z) - eye) - a.r < fwd.dot(Eigen::Vector3f(b.x, b.y, b.z) - eye) - b.r;
+        });
+    }
     scene_->set_spheres(instances_);
 
     std::string sig;
@@ -186,6 +195,10 @@ void FrameRenderer::render(const Snapshot& snap) {
     const bool msaa = settings_.samples > 1 && fbo_;
     gl::BindFramebuffer(GL_FRAMEBUFFER, msaa ? fbo_ : 0);
     opt.alpha_to_coverage = msaa;
+    if (part && !msaa) {
+        opt.viewport_x = vp_.x;
+        opt.viewport_y = vp_.y;
+    }
     scene_->draw(cam, W, H, opt);
     if (overlay_) {
         overlay_->set_caption(view_caption(settings_.view, cut_active_));
@@ -194,7 +207,8 @@ void FrameRenderer::render(const Snapshot& snap) {
     if (msaa) {
         gl::BindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
         gl::BindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
-        gl::BlitFramebuffer(0, 0, W, H, 0, 0, W, H, GL_COLOR_BUFFER_BIT, GL_NEAREST);
+        const int x0 = part ? vp_.x : 0, y0 = part ? vp_.y : 0;
+        gl::BlitFramebuffer(0, 0, W, H, x0, y0, x0 + W, y0 + H, GL_COLOR_BUFFER_BIT, GL_NEAREST);
         gl::BindFramebuffer(GL_FRAMEBUFFER, 0);
     }
 }

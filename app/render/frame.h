@@ -25,6 +25,7 @@ struct FrameSettings {
     RangeSpec range;
     bool overlay = true;
     int samples = 4;                   ///< multisampling; 1: none
+    bool exact_depth = true;           ///< true sphere depth per fragment; false: faster on software GL (DrawOptions)
 };
 
 class FrameRenderer {
@@ -44,7 +45,11 @@ public:
     void set_cut(CutMode cut) { settings_.cut = cut; }
     void set_range(const RangeSpec& range) { settings_.range = range; }
     void set_view(View view) { settings_.view = view; }
+    void set_exact_depth(bool on) { settings_.exact_depth = on; }
     void reset_camera() { camera_.reset(); }
+    /// Draw into this part of the default framebuffer only (pixels, lower-left origin; the GUI
+    /// leaves out what its panels cover); width 0: the whole framebuffer.
+    void set_viewport(int x, int y, int width, int height) { vp_ = {x, y, width, height}; }
     const std::optional<Camera>& camera() const { return camera_; }
     /// The box a named view frames: particles and the walls below their top, and the outflow
     /// region below the outlet (Snapshot::remove_below).
@@ -71,6 +76,7 @@ private:
     float wall_top_ = std::numeric_limits<float>::infinity();  ///< walls drawn up to this z
     unsigned fbo_ = 0, colour_rb_ = 0, depth_rb_ = 0;
     int fbo_w_ = 0, fbo_h_ = 0, fbo_samples_ = 0;
+    struct { int x = 0, y = 0, w = 0, h = 0; } vp_;
 };
 
 /// A caption for the overlay: "side view, section through the axis (front half cut away)".

@@ -70,6 +70,7 @@
     X(PFNGLBINDFRAMEBUFFERPROC, BindFramebuffer)                                                  \
     X(PFNGLDELETEFRAMEBUFFERSPROC, DeleteFramebuffers)                                            \
     X(PFNGLFRAMEBUFFERRENDERBUFFERPROC, FramebufferRenderbuffer)                                  \
+    X(PFNGLFRAMEBUFFERTEXTURE2DPROC, FramebufferTexture2D)                                        \
     X(PFNGLCHECKFRAMEBUFFERSTATUSPROC, CheckFramebufferStatus)                                    \
     X(PFNGLBLITFRAMEBUFFERPROC, BlitFramebuffer)                                                  \
     X(PFNGLGENRENDERBUFFERSPROC, GenRenderbuffers)                                                \

@@ -138,6 +138,7 @@ bool cut_plane_for(const Camera& camera, const Eigen::Vector3f& point, Plane4& p
 
 struct SceneRenderer::Impl {
     ShaderProgram sphere{"sphere"};
+    std::unique_ptr<ShaderProgram> sphere_fast;  ///< FAST_DEPTH variant, compiled when first used
     ShaderProgram wall{"wall"};
     GLuint sphere_vao = 0, corner_vbo = 0, instance_vbo = 0;
     GLuint wall_vao = 0, wall_vbo = 0, line_vao = 0, line_vbo = 0;
@@ -206,8 +207,14 @@ void SceneRenderer::draw(const Camera& camera, int width, int height, const Draw
     const float aspect = height > 0 ? float(width) / float(height) : 1.0f;
     const Eigen::Matrix4f view = camera.view_matrix(), proj = camera.projection_matrix(aspect);
     const auto L = lighting.light_unit();
-    gl::Viewport(0, 0, width, height);
-    gl::Disable(GL_SCISSOR_TEST);
+    gl::Viewport(o.viewport_x, o.viewport_y, width, height);
+    const bool part = o.viewport_x != 0 || o.viewport_y != 0;
+    if (part) {
+        gl::Enable(GL_SCISSOR_TEST);  // the clear stays inside the area
+        gl::Scissor(o.viewport_x, o.viewport_y, width, height);
+    } else {
+        gl::Disable(GL_SCISSOR_TEST);
+    }
     gl::Disable(GL_CULL_FACE);
     gl::Enable(GL_DEPTH_TEST);
     gl::DepthFunc(GL_LESS);
@@ -217,9 +224,11 @@ void SceneRenderer::draw(const Camera& camera, int width, int height, const Draw
         gl::ClearDepth(1.0);
         gl::Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
     }
+    gl::Disable(GL_SCISSOR_TEST);
     gl::Disable(GL_BLEND);
 
-    auto& sp = impl_->sphere;
+    if (!o.exact_depth && !impl_->sphere_fast) impl_->sphere_fast = std::make_unique<ShaderProgram>("sphere", "#define FAST_DEPTH\n");
+    const ShaderProgram& sp = o.exact_depth ? impl_->sphere : *impl_->sphere_fast;
     sp.use();
     gl::UniformMatrix4fv(sp.uniform("u_view"), 1, GL_FALSE, view.data());
     gl::UniformMatrix4fv(sp.uniform("u_proj"), 1, GL_FALSE, proj.data());

@@ -62,6 +62,11 @@ struct DrawOptions {
     std::array<float, 4> wall_colour{0.80f, 0.84f, 0.90f, 0.16f};
     std::array<float, 4> line_colour{0.88f, 0.91f, 0.96f, 0.75f};
     bool clear = true;
+    /// Write each fragment's true sphere depth (exact intersections). Off: the quad's depth,
+    /// so that hidden fragments are rejected before shading (draw front to back).
+    bool exact_depth = true;
+    /// Lower-left corner of the drawing area in the target (pixels); the area is width x height.
+    int viewport_x = 0, viewport_y = 0;
     /// The target is multisampled: smooth sphere edges through alpha-to-coverage.
     bool alpha_to_coverage = false;
 };

@@ -32,8 +32,12 @@ std::string read_text(const std::string& path) {
     return ss.str();
 }
 
-GLuint compile(GLenum kind, const std::string& path) {
-    const std::string src = read_text(path);
+GLuint compile(GLenum kind, const std::string& path, const std::string& defines) {
+    std::string src = read_text(path);
+    if (!defines.empty()) {
+        const auto eol = src.find('\n');
+        src.insert(eol == std::string::npos ? src.size() : eol + 1, defines);
+    }
     const GLuint s = gl::CreateShader(kind);
     const char* p = src.c_str();
     gl::ShaderSource(s, 1, &p, nullptr);
@@ -53,12 +57,12 @@ GLuint compile(GLenum kind, const std::string& path) {
 
 }  // namespace
 
-ShaderProgram::ShaderProgram(const std::string& name) {
+ShaderProgram::ShaderProgram(const std::string& name, const std::string& defines) {
     const std::string base = shader_dir() + "/" + name;
-    const GLuint vs = compile(GL_VERTEX_SHADER, base + ".vert");
+    const GLuint vs = compile(GL_VERTEX_SHADER, base + ".vert", defines);
     GLuint fs = 0;
     try {
-        fs = compile(GL_FRAGMENT_SHADER, base + ".frag");
+        fs = compile(GL_FRAGMENT_SHADER, base + ".frag", defines);
     } catch (...) {
         gl::DeleteShader(vs);
         throw;

@@ -14,7 +14,8 @@ std::string shader_dir();
 class ShaderProgram {
 public:
     ShaderProgram() = default;
-    explicit ShaderProgram(const std::string& name);
+    /// `defines` go after the #version line, e.g. "#define FAST_DEPTH\n".
+    explicit ShaderProgram(const std::string& name, const std::string& defines = "");
     ~ShaderProgram();
     ShaderProgram(const ShaderProgram&) = delete;
     ShaderProgram& operator=(const ShaderProgram&) = delete;
