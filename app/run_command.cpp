@@ -45,6 +45,7 @@ const char* status_text(hopper::StepStatus s) {
         case hopper::StepStatus::non_finite: return "non-finite value (NaN or infinity): the time step is too large for the stiffness, or the initial state overlaps badly";
         case hopper::StepStatus::overlap_too_large: return "overlap too large";
         case hopper::StepStatus::escaped: return "a particle escaped";
+        case hopper::StepStatus::energy_rising: return "energy rising";
     }
     return "?";
 }

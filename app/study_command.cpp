@@ -94,17 +94,17 @@ std::string svg_plot(const std::vector<Rung>& rungs, const std::vector<Outcome>&
         s << "<text x='" << L - 6 << "' y='" << Y(e) + 4 << "' text-anchor='end'>" << fmt(100 * e) << " %</text>\n";
     s << "<text x='" << (W + L) / 2 << "' y='" << H - 12 << "' text-anchor='middle'>wall time (s)</text>\n";
     s << "<text x='16' y='" << H / 2 << "' transform='rotate(-90 16 " << H / 2 << ")' text-anchor='middle'>|error in discharge rate|</text>\n";
-    const char* colours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"};
-    const char* groups[] = {"dt", "youngs_modulus", "skin", "bed", "reference"};
+    const char* colours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#7f7f7f"};
+    const char* groups[] = {"dt", "youngs_modulus", "skin", "bed", "reference", "scatter"};
     for (std::size_t k = 0; k < out.size(); ++k) {
         if (!out[k].ok) continue;
         int g = 0;
-        for (int q = 0; q < 5; ++q) if (rungs[k].group == groups[q]) g = q;
+        for (int q = 0; q < 6; ++q) if (rungs[k].group == groups[q]) g = q;
         const double e = std::max(1e-4, std::abs(out[k].rate / ref.rate - 1));
         s << "<circle cx='" << X(out[k].wall) << "' cy='" << Y(e) << "' r='5' fill='" << colours[g] << "'/>\n";
         s << "<text x='" << X(out[k].wall) + 7 << "' y='" << Y(e) - 6 << "' font-size='10'>" << rungs[k].name << "</text>\n";
     }
-    for (int q = 0; q < 5; ++q)
+    for (int q = 0; q < 6; ++q)
         s << "<circle cx='" << L + 12 << "' cy='" << T + 14 + 16 * q << "' r='5' fill='" << colours[q] << "'/><text x='" << L + 22
           << "' y='" << T + 18 + 16 * q << "'>" << groups[q] << "</text>\n";
     s << "</svg>\n";
@@ -137,6 +137,10 @@ int study_error_vs_time(const StudyOptions& opt) {
         {"skin 0.3 d", "skin", {"simulation.dt=1e-5", big, "simulation.skin=0.0015"}},
         {"bed 3/4", "bed", {"simulation.dt=1e-5", big, "fill.bed_height=" + fmt(0.75 * opt.bed_height, 6)}},
         {"bed 1/2", "bed", {"simulation.dt=1e-5", big, "fill.bed_height=" + fmt(0.5 * opt.bed_height, 6)}},
+        // The reference again with other random fills: the scatter of one realisation, the floor
+        // below which a rung's error is not resolved.
+        {"reference, seed 2", "scatter", {"simulation.dt=1e-5", big, "simulation.seed=2"}},
+        {"reference, seed 3", "scatter", {"simulation.dt=1e-5", big, "simulation.seed=3"}},
     };
     for (auto& r : rungs) r.sets.insert(r.sets.end(), opt.sets.begin(), opt.sets.end());
     const fs::path out = opt.out.empty() ? fs::path("runs/study-error-vs-time") : fs::path(opt.out);

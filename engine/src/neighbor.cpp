@@ -62,7 +62,10 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
     // Keep the grid to a few cells per particle: a handful of particles in a big box gets
     // big cells.
     const double max_cells = std::max(8.0 * double(N), 4096.0);
-    while ((ext / c).array().floor().prod() > max_cells) c *= 1.25;
+    // Count cells as they are laid out below (floor + 1 per axis): a thin axis whose floor is 0
+    // must not make the product 0 while the other axes are long (particles flung far apart).
+    auto cells_for = [&](double cs) { return ((ext / cs).array().floor() + 1.0).prod(); };
+    while (cells_for(c) > 8 * max_cells) c *= 1.25;
     g.lo = lo;
     for (int a = 0; a < 3; ++a) {
         if (dom.periodic[a]) {

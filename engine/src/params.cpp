@@ -99,6 +99,29 @@ std::vector<ParamSpec> make_specs() {
     b.real("simulation.dt_safety", "-", 0.01, 1.0,
            "Largest allowed dt as a fraction of the Rayleigh time of the smallest particle present.",
            "0.5", [](Scene& s, const std::string&) -> double& { return s.dt_safety; }).lo_open = false;
+    b.real("simulation.impact_speed", "m/s", 0, 1e3,
+           "Largest expected impact speed, for the Hertz contact duration reported beside the critical time step; "
+           "0: free fall over the bed or fill height.",
+           "0", [](Scene& s, const std::string&) -> double& { return s.impact_speed; });
+    b.real("simulation.max_overlap_ratio", "-", 0, 1,
+           "Guard: stop the run when an overlap exceeds this fraction of the smaller radius (contacts too soft or dt too "
+           "large); 0 turns it off.",
+           "0.35", [](Scene& s, const std::string&) -> double& { return s.model.max_overlap_ratio; });
+    b.real("simulation.max_initial_overlap", "-", 0, 1,
+           "Refuse to start when the initial state overlaps by more than this fraction of the smaller radius (a bad fill "
+           "would fling particles off); 0 turns the check off.",
+           "0.05", [](Scene& s, const std::string&) -> double& { return s.max_initial_overlap; });
+    b.real("simulation.max_energy_rise", "-", 0, 1e3,
+           "Guard: stop the run when the total energy rises above its lowest value by more than this fraction of the largest "
+           "kinetic plus elastic energy, with no energy input (an unstable time step); 0 turns it off.",
+           "0.5", [](Scene& s, const std::string&) -> double& { return s.model.max_energy_rise; });
+    {
+        auto& s = b.add("simulation.energy_check_every", ParamType::integer, "-",
+                        "Steps between two looks of the energy guard (each costs one pass over the contacts).", "500");
+        s.lo = 1; s.hi = 1e9;
+        s.apply = [](Scene& sc, const std::string&, const ParamValue& v) { sc.model.energy_check_every = std::uint64_t(std::get<long long>(v)); };
+        s.read = [](const Scene& sc, const std::string&) -> std::optional<ParamValue> { return (long long)sc.model.energy_check_every; };
+    }
     {
         auto& s = b.add("simulation.allow_large_dt", ParamType::boolean, "-",
                         "Run even when dt exceeds dt_safety times the critical time step (a warning instead of a refusal).", "false");

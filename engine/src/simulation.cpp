@@ -109,6 +109,7 @@ void Simulation::setup_constants() {
     };
     pass_ = table[(parts_.tangential ? 16 : 0) + (parts_.rolling ? 8 : 0) +
                   (parts_.record_force ? 4 : 0) + (per ? 2 : 0) + (parts_.clamp_normal ? 1 : 0)];
+    reset_energy_guard();  // a live change of the contact law changes the elastic energy
 }
 
 void Simulation::set_interactions(const Interaction& pp, const Interaction& pw) {
@@ -126,6 +127,47 @@ void Simulation::set_force_recording(bool on) {
 void Simulation::refresh_forces() {
     need_rebuild_ = true;
     compute_forces();
+    reset_energy_guard();  // the state was edited from outside (particles added, moved)
+}
+
+void Simulation::reset_energy_guard() {
+    e_valid_ = false;
+    e_active_max_ = 0;
+}
+
+void Simulation::check_energy() {
+    const Energies e = energies();
+    const double total = e.total(), active = e.kinetic() + e.elastic;
+    if (!e_valid_) {
+        e_low_ = total;
+        e_active_max_ = active;
+        e_valid_ = true;
+        return;
+    }
+    e_active_max_ = std::max(e_active_max_, active);
+    const double rise = total - e_low_;
+    // An absolute floor keeps round-off of a bed at rest (energies of 1e-12 J) from counting.
+    if (rise > model_.max_energy_rise * e_active_max_ && rise > 1e-9 * double(std::max<std::size_t>(1, p_.size()))) {
+        std::size_t at = 0;
+        double ke_max = -1;
+        for (std::size_t i = 0; i < p_.size(); ++i) {
+            const double k = 0.5 * p_.mass[i] * p_.v[i].squaredNorm();
+            if (k > ke_max) { ke_max = k; at = i; }
+        }
+        report_.status = StepStatus::energy_rising;
+        report_.particle = p_.size() ? p_.id[at] : 0;
+        report_.value = rise;
+        std::ostringstream o;
+        o << "the total energy rose by " << rise << " J (" << (e_active_max_ > 0 ? 100 * rise / e_active_max_ : 0.0)
+          << " % of the largest kinetic plus elastic energy, " << e_active_max_ << " J) with no energy input; particle "
+          << report_.particle << " has the largest kinetic energy";
+        report_.cause = o.str();
+        report_.remedy = "the time step is too large for the stiffest contacts (the integrator gains energy): reduce "
+                         "simulation.dt or set it to \"auto\"; or lower a Young's modulus. simulation.max_energy_rise "
+                         "sets the guard (0 turns it off)";
+        return;
+    }
+    e_low_ = std::min(e_low_, total);
 }
 
 void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old) {
@@ -172,6 +214,15 @@ void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old) {
 
 void Simulation::remove_particles(const std::vector<char>& keep) {
     const std::size_t Nold = p_.size();
+    if (e_valid_) {
+        // The energy guard's baseline loses what the removed particles carry away.
+        double gone = 0;
+        for (std::size_t i = 0; i < Nold; ++i)
+            if (!keep[i])
+                gone += 0.5 * p_.mass[i] * p_.v[i].squaredNorm() + 0.5 * p_.inertia[i] * p_.w[i].squaredNorm() -
+                        p_.mass[i] * model_.gravity.dot(p_.x[i]);
+        e_low_ -= gone;
+    }
     auto old_to_new = p_.compact(keep);
     std::vector<std::int64_t> new_to_old(p_.size());
     for (std::size_t i = 0; i < Nold; ++i)
@@ -440,6 +491,10 @@ StepStatus Simulation::step() {
         report_.remedy = "the contacts are too soft for the impact speeds, or dt is too large: reduce simulation.dt, raise the "
                          "Young's modulus, or raise simulation.max_overlap_ratio if such overlaps are intended";
     }
+    // The baseline is taken at the first step after a reset, then looked at every few steps.
+    if (report_.status == StepStatus::ok && model_.max_energy_rise > 0 && model_.energy_check_every > 0 &&
+        (!e_valid_ || steps_ % model_.energy_check_every == 0))
+        check_energy();
     report_.step = steps_;
     report_.time = time_;
     return report_.status;

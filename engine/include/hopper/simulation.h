@@ -40,6 +40,13 @@ struct Model {
     std::size_t sort_threshold = 4096;
     /// Guard: stop when an overlap exceeds this fraction of the smaller radius (0: off).
     double max_overlap_ratio = 0.35;
+    /// Guard: stop when the total energy (kinetic + potential + elastic) rises above its lowest
+    /// value by more than this fraction of the largest kinetic plus elastic energy seen, with
+    /// no energy input (particles added reset it; removed ones take their energy with them).
+    /// Contacts with e <= 1 only dissipate: a rise is the integrator's, from too large a dt (0: off).
+    double max_energy_rise = 0.5;
+    /// The energy guard looks every this many steps (it costs one pass over the contacts).
+    std::uint64_t energy_check_every = 500;
 };
 
 /// Energies of the current state (unit: J).
@@ -101,7 +108,10 @@ public:
     void remove_particles(const std::vector<char>& keep);
     /// Live parameter changes (between steps): recomputes the pair constants.
     void set_interactions(const Interaction& pp, const Interaction& pw);
-    void set_gravity(const Vec3& g) { model_.gravity = g; }
+    void set_gravity(const Vec3& g) {
+        model_.gravity = g;
+        reset_energy_guard();  // the potential energy's reference changed
+    }
     void set_dt(double dt) { model_.dt = dt; }
     void set_force_recording(bool on);
     /// Forces a neighbour rebuild before the next force pass.
@@ -114,6 +124,8 @@ public:
 
 private:
     void setup_constants();
+    void reset_energy_guard();
+    void check_energy();
     void rebuild(const std::vector<std::int64_t>& new_to_old = {});
     void compute_forces();
     template <bool Tang, bool Roll, bool Rec, bool Per, bool Clamp>
@@ -144,6 +156,10 @@ private:
     Index max_overlap_at_ = 0;
     StepReport report_;
     StepProfile prof_;
+    // Energy guard (Model::max_energy_rise): the lowest total energy and the largest kinetic
+    // plus elastic energy since the last reset.
+    double e_low_ = 0, e_active_max_ = 0;
+    bool e_valid_ = false;
     using PassFn = void (Simulation::*)();
     PassFn pass_ = nullptr;
 };

@@ -19,6 +19,7 @@ enum class StepStatus {
     non_finite,       ///< NaN or infinity in a position, velocity or force
     overlap_too_large,///< an overlap above the guard fraction of the smaller radius
     escaped,          ///< a particle left the domain other than through an outlet
+    energy_rising,    ///< the total energy rose with no energy input (an unstable time step)
 };
 
 /// Details of a step that did not go well: where, what, and what to do about it.
