@@ -275,26 +275,31 @@ TEST(Stability, OverlapGuardStopsWithReport) {
     EXPECT_FALSE(sim.report().remedy.empty());
 }
 
+// A resting 4 x 4 column of seed spheres on a plane, e = 0.9, mu_s = 0.5.
+hopper::Simulation resting_column(double dt, double max_overlap) {
+    auto model = bare_model(kSeed, dt);
+    model.gravity = Vec3(0, 0, -9.81);
+    model.particle_particle = {0.9, 0.5, 0.0};
+    model.particle_wall = {0.9, 0.5, 0.0};
+    model.max_overlap_ratio = max_overlap;
+    model.energy_check_every = 20;
+    model.walls = {plane_wall(Vec3::Zero(), Vec3::UnitZ())};
+    hopper::Particles p;
+    std::uint32_t id = 0;
+    for (int iz = 0; iz < 4; ++iz)
+        for (int ix = 0; ix < 4; ++ix)
+            p.add(Vec3(ix * 0.00499, 0, 0.00249 + iz * 0.00499), Vec3::Zero(), Vec3::Zero(), 0.005, kSeed.density, 0, id++);
+    return hopper::Simulation(model, p);
+}
+
 // The energy guard: contacts with e <= 1 only dissipate, so a total energy that rises (here:
-// a resting bed of seed spheres integrated at several times the critical time step, with the
+// a resting column of seed spheres integrated at several times the critical time step, with the
 // overlap guard off to leave it to this one) stops the run with the cause and a remedy, before
-// anything turns non-finite. The same bed at the seed's dt never trips it (every step of the
+// anything turns non-finite. The same column at the seed's dt never trips it (every step of the
 // other tests here runs with it on, at its default cadence).
 TEST(Stability, EnergyGuardStopsAnUnstableTimeStep) {
     for (double dt : {1.2e-4, 2.5e-4}) {  // 1.8 and 3.7 times the Rayleigh time (6.7e-5 s)
-        auto model = bare_model(kSeed, dt);
-        model.gravity = Vec3(0, 0, -9.81);
-        model.particle_particle = {0.9, 0.5, 0.0};
-        model.particle_wall = {0.9, 0.5, 0.0};
-        model.max_overlap_ratio = 0;  // off: the energy guard alone
-        model.energy_check_every = 20;
-        model.walls = {plane_wall(Vec3::Zero(), Vec3::UnitZ())};
-        hopper::Particles p;
-        std::uint32_t id = 0;
-        for (int iz = 0; iz < 4; ++iz)
-            for (int ix = 0; ix < 4; ++ix)
-                p.add(Vec3(ix * 0.00499, 0, 0.00249 + iz * 0.00499), Vec3::Zero(), Vec3::Zero(), 0.005, kSeed.density, 0, id++);
-        hopper::Simulation sim(model, p);
+        hopper::Simulation sim = resting_column(dt, 0.0);  // overlap guard off: the energy guard alone
         hopper::StepStatus st = hopper::StepStatus::ok;
         int s = 0;
         for (; s < 200000 && st == hopper::StepStatus::ok; ++s) st = sim.step();
@@ -305,17 +310,6 @@ TEST(Stability, EnergyGuardStopsAnUnstableTimeStep) {
         EXPECT_NE(sim.report().remedy.find("simulation.dt"), std::string::npos);
     }
     // The seed's dt: 0.5 s of the same column, no trip.
-    auto model = bare_model(kSeed, 2e-5);
-    model.gravity = Vec3(0, 0, -9.81);
-    model.particle_particle = {0.9, 0.5, 0.0};
-    model.particle_wall = {0.9, 0.5, 0.0};
-    model.energy_check_every = 20;
-    model.walls = {plane_wall(Vec3::Zero(), Vec3::UnitZ())};
-    hopper::Particles p;
-    std::uint32_t id = 0;
-    for (int iz = 0; iz < 4; ++iz)
-        for (int ix = 0; ix < 4; ++ix)
-            p.add(Vec3(ix * 0.00499, 0, 0.00249 + iz * 0.00499), Vec3::Zero(), Vec3::Zero(), 0.005, kSeed.density, 0, id++);
-    hopper::Simulation sim(model, p);
+    hopper::Simulation sim = resting_column(2e-5, 0.35);
     for (int s = 0; s < 25000; ++s) ASSERT_EQ(sim.step(), hopper::StepStatus::ok) << sim.report().cause;
 }
