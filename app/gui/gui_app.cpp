@@ -102,6 +102,55 @@ void rate_series(const std::vector<float>& t, const std::vector<float>& m, std::
     }
 }
 
+/// One rung of the error-vs-time ladder (assets/accuracy/ci-small-ladder.csv, docs/accuracy.md).
+struct LadderRow {
+    std::string setting, group;
+    bool ok = false;
+    double dt = 0, youngs = 0;           ///< the rung's setting (0: not this group)
+    double rate_error = 0, bulk_error = 0;  ///< against the reference (fractions)
+};
+
+std::vector<LadderRow> load_ladder() {
+    std::vector<LadderRow> rows;
+    std::string path = "assets/accuracy/ci-small-ladder.csv";
+#ifdef HOPPER_SOURCE_DIR
+    if (!fs::exists(path)) path = std::string(HOPPER_SOURCE_DIR) + "/" + path;
+#endif
+    std::ifstream in(path);
+    std::string line;
+    while (std::getline(in, line)) {
+        if (line.empty() || line[0] == '#' || line.rfind("setting,", 0) == 0) continue;
+        std::vector<std::string> f;
+        std::stringstream ss(line);
+        for (std::string c; std::getline(ss, c, ',');) f.push_back(c);
+        if (f.size() < 8) continue;
+        auto num = [](const std::string& t) { return t.empty() ? 0.0 : std::atof(t.c_str()); };
+        LadderRow r;
+        r.setting = f[0];
+        r.group = f[1];
+        r.ok = f[2] == "1";
+        r.dt = num(f[3]);
+        r.youngs = num(f[4]);
+        r.rate_error = num(f[5]);
+        r.bulk_error = num(f[6]);
+        rows.push_back(r);
+    }
+    return rows;
+}
+
+/// The rung of `group` nearest (in log) to `value`; null if none.
+const LadderRow* nearest_rung(const std::vector<LadderRow>& rows, bool by_dt, double value) {
+    const LadderRow* best = nullptr;
+    double dist = 1e300;
+    for (const auto& r : rows) {
+        const double v = by_dt ? r.dt : r.youngs;
+        if (v <= 0 || value <= 0) continue;
+        const double d = std::abs(std::log(v / value));
+        if (d < dist) { dist = d; best = &r; }
+    }
+    return best;
+}
+
 class GuiApp {
 public:
     GuiApp(const GuiOptions& opt, hopper::Scene scene, std::vector<ScriptAction> script, View view, ColourField field)
@@ -183,6 +232,7 @@ private:
     std::string renderer_name_;
     // PSD histogram of the particles present (recomputed when the snapshot changes).
     std::vector<float> psd_edges_, psd_number_, psd_mass_;
+    std::vector<LadderRow> ladder_ = load_ladder();
 };
 
 void GuiApp::message(const std::string& m, bool error) {
@@ -474,6 +524,27 @@ void GuiApp::controls_panel(const EngineFrame& fr) {
         ImGui::TextDisabled("critical: Rayleigh %.3g s (d_min %.2f mm)", dt.rayleigh, dt.d_min * 1e3);
         ImGui::TextDisabled("safe dt <= %.3g s (dt_safety x Rayleigh)", dt.safe);
         ImGui::TextDisabled("Hertz contact %.3g s at %.2f m/s = %.0f steps", dt.hertz, dt.impact_speed, dt.steps_per_contact);
+        // The estimated cost in accuracy of these settings, from the measured ladder.
+        if (!ladder_.empty()) {
+            double y = 0;
+            if (!ui_scene_.material_order.empty()) y = ui_scene_.materials.at(ui_scene_.material_order.front()).youngs_modulus;
+            double scatter_rate = 0, scatter_bulk = 0;
+            for (const auto& r : ladder_)
+                if (r.group == "scatter") {
+                    scatter_rate = std::max(scatter_rate, std::abs(r.rate_error));
+                    scatter_bulk = std::max(scatter_bulk, std::abs(r.bulk_error));
+                }
+            ImGui::TextDisabled("estimated error (ladder, docs/accuracy.md):");
+            for (const LadderRow* r : {nearest_rung(ladder_, true, dt.dt), nearest_rung(ladder_, false, y)}) {
+                if (!r) continue;
+                if (r->ok)
+                    ImGui::TextDisabled("  %s: rate %+.1f %%, bulk %+.1f %%", r->setting.c_str(), 100 * r->rate_error, 100 * r->bulk_error);
+                else
+                    ImGui::TextColored(ImVec4(1, 0.45f, 0.35f, 1), "  %s: stopped by a guard", r->setting.c_str());
+            }
+            if (scatter_rate > 0)
+                ImGui::TextDisabled("  one fill's scatter: rate %.0f %%, bulk %.1f %%", 100 * scatter_rate, 100 * scatter_bulk);
+        }
     }
 
     // --- view ---
