@@ -33,6 +33,64 @@ std::size_t state_bytes(const hopper::Simulation& sim) {
     return b + sim.scratch_bytes();
 }
 
+/// Each optional part on and off, timed on the same discharge: blocks of `block` steps of every
+/// variant in turn, so that all see the same flow (a switch costs nothing measurable; turning the
+/// tangential force back on restarts its springs from zero, which does not matter for timing).
+int bench_parts(hopper::HopperRun& run, const BenchOptions& opt) {
+    hopper::Simulation& sim = run.sim();
+    const hopper::Interaction pp = sim.model().particle_particle, pw = sim.model().particle_wall;
+    struct Variant {
+        const char* name;
+        hopper::Interaction pp, pw;
+        bool record;
+        double wall = 0, particle_steps = 0;
+    };
+    hopper::Interaction pp_nr = pp, pw_nr = pw, pp_nt = pp, pw_nt = pw;
+    pp_nr.rolling_friction = pw_nr.rolling_friction = 0;
+    pp_nt.friction = pw_nt.friction = pp_nt.rolling_friction = pw_nt.rolling_friction = 0;
+    std::vector<Variant> vs = {{"every part the scene uses (Table 2)", pp, pw, false},
+                               {"rolling friction off (mu_r = 0)", pp_nr, pw_nr, false},
+                               {"tangential force and rolling off (mu_s = mu_r = 0)", pp_nt, pw_nt, false},
+                               {"force recording on (colour or output by force)", pp, pw, true}};
+    const long long block = 250;
+    const int rounds = int(std::max<long long>(1, opt.steps / (block * (long long)vs.size())));
+    for (int r = 0; r < rounds && run.phase() != hopper::HopperRun::Phase::done; ++r)
+        for (auto& v : vs) {
+            sim.set_interactions(v.pp, v.pw);
+            if (sim.particles().force_recording() != v.record) sim.set_force_recording(v.record);
+            const auto t0 = std::chrono::steady_clock::now();
+            for (long long k = 0; k < block && run.phase() != hopper::HopperRun::Phase::done; ++k) {
+                v.particle_steps += double(sim.particles().size());
+                if (run.advance() != hopper::StepStatus::ok) {
+                    std::cerr << "error: the discharge diverged (" << v.name << ")\n";
+                    return 1;
+                }
+            }
+            v.wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        }
+    sim.set_interactions(pp, pw);
+    sim.set_force_recording(false);
+    std::printf("\nparts on and off (%d rounds of %lld steps each, interleaved):\n", rounds, block);
+    const double base = vs[0].particle_steps > 0 ? 1e9 * vs[0].wall / vs[0].particle_steps : 0;
+    for (const auto& v : vs) {
+        const double ns = v.particle_steps > 0 ? 1e9 * v.wall / v.particle_steps : 0;
+        std::printf("  %-52s %7.1f ns per particle-step (%+.0f %%)\n", v.name, ns, base > 0 ? 100 * (ns / base - 1) : 0.0);
+    }
+    // The energy guard: one look (energies(): a pass over particles and contact lists) per
+    // Model::energy_check_every steps.
+    const int looks = 20;
+    const auto t0 = std::chrono::steady_clock::now();
+    double sink = 0;
+    for (int k = 0; k < looks; ++k) sink += sim.energies().total();
+    const double look = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / looks;
+    const double step = base * 1e-9 * double(sim.particles().size());
+    std::printf("  energy guard: one look %.3f ms = %.2f steps; at one look per %llu steps: %.2f %% of the run%s\n", 1e3 * look,
+                step > 0 ? look / step : 0.0, (unsigned long long)sim.model().energy_check_every,
+                step > 0 ? 100 * look / (step * double(sim.model().energy_check_every)) : 0.0, sink == 12345.678 ? " " : "");
+    std::printf("  overlap and non-finite guards: inside loops that run anyway (one comparison per contact, one check per particle)\n");
+    return 0;
+}
+
 }  // namespace
 
 int bench_scene(const BenchOptions& opt) {
@@ -106,6 +164,7 @@ int bench_scene(const BenchOptions& opt) {
         j["share"] = {{"neighbor", tn / tsum}, {"particle_contacts", tp / tsum}, {"wall_contacts", tw / tsum}, {"integration", ti / tsum}};
         std::ofstream(opt.json) << j.dump(2) << "\n";
     }
+    if (opt.parts) return bench_parts(run, opt);
     return 0;
 }
 

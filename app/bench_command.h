@@ -11,6 +11,10 @@ struct BenchOptions {
     long long steps = 15000;
     std::string json;
     std::vector<std::string> sets;  ///< scene overrides, as for run
+    /// Also time each optional part on and off on the same flow: blocks of steps of each
+    /// variant in turn (rolling friction off, tangential force off, force recording on), and
+    /// the energy guard's look.
+    bool parts = false;
 };
 
 /// `hopperdem bench`: fills and settles the scene untimed, then times `steps` steps of
