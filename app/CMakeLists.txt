@@ -6,8 +6,12 @@ add_executable(hopperdem
   run_command.cpp
   bench_command.cpp
   study_command.cpp
+  analyze_command.cpp
+  output.cpp
+  plot.cpp
 )
-target_link_libraries(hopperdem PRIVATE engine_scene CLI11::CLI11 nlohmann_json::nlohmann_json)
+find_package(PNG REQUIRED)  # the analysis plots
+target_link_libraries(hopperdem PRIVATE engine_scene engine_io CLI11::CLI11 nlohmann_json::nlohmann_json PNG::PNG)
 
 # The render layer (app/render/, shaders/) and `hopperdem render`: OSMesa off-screen GL,
 # Dear ImGui for the overlay, libpng for frames (found in the top-level CMakeLists.txt).

@@ -1,5 +1,6 @@
 // hopperdem: the command line. Only main() decides exit codes: 0 done, 1 the run failed
 // (divergence), 2 bad input.
+#include "analyze_command.h"
 #include "bench_command.h"
 #include "run_command.h"
 #include "study_command.h"
@@ -20,10 +21,11 @@ int main(int argc, char** argv) {
 
     hopperapp::RunOptions run;
     auto* run_cmd = app.add_subcommand("run", "Run a scene to its end with no display");
-    run_cmd->add_option("scene", run.scene, "Scene file (TOML), e.g. assets/scenes/two-spheres.toml")->required();
+    run_cmd->add_option("scene", run.scene, "Scene file (TOML), e.g. assets/scenes/two-spheres.toml (not needed with --resume)");
     run_cmd->add_option("--set", run.sets, "Override a scene key: --set key=value (repeatable); checked like the file")
         ->take_all();
-    run_cmd->add_option("--out", run.out, "Output directory (summary.json, timeseries.csv, trace.csv)");
+    run_cmd->add_option("--out", run.out, "Output directory (summary.json, timeseries.csv, discharge.csv, run.h5, run.xdmf, particles.pvd, vtk/, checkpoint.h5)");
+    run_cmd->add_option("--resume", run.resume, "Continue the interrupted run in this directory from its checkpoint.h5 (same bits as an uninterrupted run at the same thread count)");
     run_cmd->add_option("--threads", run.threads, "Engine threads (default: the scene's simulation.threads, 0 = all hardware threads)");
     run_cmd->add_option("--trace", run.trace, "Comma-separated particle ids whose position, velocity, angular velocity and contact force are written every step to trace.csv")
         ->delimiter(',');
@@ -52,6 +54,11 @@ int main(int argc, char** argv) {
     study_cmd->add_option("--bed-height", study.bed_height, "The scene's bed height, for the shorter-bed rungs (m)");
     study_cmd->add_option("--set", study.sets, "Override a scene key in every run (repeatable)")->take_all();
 
+    hopperapp::AnalyzeOptions analyze;
+    auto* analyze_cmd = app.add_subcommand("analyze", "The seed's measurements over the first half of the discharge, from RUN_DIR/run.h5: CSV and PNG plots in RUN_DIR/analysis/");
+    analyze_cmd->add_option("run_dir", analyze.dir, "A run directory (the --out of hopperdem run)")->required();
+    analyze_cmd->add_flag("--quiet", analyze.quiet, "No summary line");
+
     auto* keys_cmd = app.add_subcommand("keys", "List every scene key with its unit, range and meaning (Markdown)");
 
     try {
@@ -62,6 +69,7 @@ int main(int argc, char** argv) {
     }
     if (*run_cmd) return hopperapp::run_scene(run);
     if (*bench_cmd) return hopperapp::bench_scene(bench);
+    if (*analyze_cmd) return hopperapp::analyze_command(analyze);
     if (*study_cmd) return hopperapp::study_error_vs_time(study);
 #ifdef HOPPER_WITH_RENDER
     if (render_main) {

@@ -12,6 +12,7 @@ struct RunOptions {
     int threads = -1;                 ///< -1: the scene's
     std::vector<unsigned> trace;      ///< particle ids
     bool quiet = false;
+    std::string resume;               ///< run directory to continue from its checkpoint.h5
 };
 
 /// `hopperdem run`: returns the process exit code.

@@ -6,6 +6,7 @@ add_library(engine
   src/thread_pool.cpp
   src/psd.cpp
   src/hopper.cpp
+  src/fields.cpp
 )
 target_include_directories(engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(engine PUBLIC Eigen3::Eigen Threads::Threads)
@@ -18,3 +19,17 @@ add_library(engine_scene
 )
 target_include_directories(engine_scene PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(engine_scene PUBLIC engine PRIVATE tomlplusplus::tomlplusplus)
+
+# Output: the HDF5 run file, XDMF, checkpoints (HDF5 C API) and VTK XML files for ParaView.
+# Apart from `engine`, which stays Eigen-only; linked by the command line and the tests.
+enable_language(C)  # FindHDF5 probes with a C compiler
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOXML)
+add_library(engine_io
+  src/io/frame.cpp
+  src/io/h5.cpp
+  src/io/vtk.cpp
+  src/io/analysis.cpp
+)
+target_include_directories(engine_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(engine_io PUBLIC engine PRIVATE HDF5::HDF5 VTK::CommonCore VTK::CommonDataModel VTK::IOXML)

@@ -390,3 +390,76 @@ HopperResults HopperRun::results() const {
 }
 
 }  // namespace hopper
+
+// ---- checkpoints ----------------------------------------------------------------------------
+
+namespace hopper {
+
+namespace {
+std::vector<double> psd_stats_values(const PsdStats& s) {
+    return {double(s.count), s.mean, s.sigma_over_mu, s.d10_n, s.d50_n, s.d90_n, s.d10_m, s.d50_m, s.d90_m, s.d32, s.d_min, s.d_max};
+}
+}  // namespace
+
+void HopperRun::save(Archive& ar) const {
+    sim_->save(ar, "sim/");
+    std::ostringstream rng;
+    rng << rng_;
+    ar.put_text("hopper/rng", rng.str());
+    ar.put("hopper/phase", std::uint64_t(phase_));
+    ar.put("hopper/reals", std::vector<double>{top_, density_, open_time_, settled_time_, last_discharge_time_, next_sample_,
+                                                mass_out_});
+    ar.put("hopper/counts", std::vector<std::uint64_t>{next_id_, cut_done_ ? 1u : 0u, opened_ ? 1u : 0u, count_out_, lost_,
+                                                        std::uint64_t(batches_)});
+    const auto& r = settled_;
+    ar.put("hopper/settled", std::vector<double>{r.bulk_density, r.packing_fraction, r.bed_height, double(r.particles_filled),
+                                                  r.fill_time});
+    ar.put("hopper/psd_filled", psd_stats_values(psd_filled_));
+    std::vector<double> t, m, k;
+    std::vector<std::uint64_t> c, rem;
+    for (const auto& s : series_) {
+        t.push_back(s.t); m.push_back(s.mass); k.push_back(s.kinetic); c.push_back(s.count); rem.push_back(s.remaining);
+    }
+    ar.put("hopper/series/t", t);
+    ar.put("hopper/series/mass", m);
+    ar.put("hopper/series/kinetic", k);
+    ar.put("hopper/series/count", c);
+    ar.put("hopper/series/remaining", rem);
+    ar.put_text("hopper/log", log_);
+}
+
+std::string HopperRun::load(const Archive& ar) {
+    std::vector<double> reals, settled, psd, t, m, k;
+    std::vector<std::uint64_t> counts, c, rem;
+    std::uint64_t phase = 0;
+    std::string rng, log;
+    if (!ar.get_text("hopper/rng", rng) || !ar.get_scalar("hopper/phase", phase) || !ar.get("hopper/reals", reals) ||
+        !ar.get("hopper/counts", counts) || !ar.get("hopper/settled", settled) || !ar.get("hopper/psd_filled", psd) ||
+        !ar.get("hopper/series/t", t) || !ar.get("hopper/series/mass", m) || !ar.get("hopper/series/kinetic", k) ||
+        !ar.get("hopper/series/count", c) || !ar.get("hopper/series/remaining", rem) || !ar.get_text("hopper/log", log))
+        return ar.error();
+    if (reals.size() != 7 || counts.size() != 6 || settled.size() != 5 || psd.size() != 12 || phase > 2)
+        return "the hopper entries have the wrong sizes";
+    if (reals[0] != top_ || reals[1] != density_)
+        return "the checkpoint's hopper (cylinder top " + std::to_string(reals[0]) + " m) differs from the scene's (" +
+               std::to_string(top_) + " m)";
+    if (auto e = sim_->load(ar, "sim/"); !e.empty()) return e;
+    std::istringstream in(rng);
+    in >> rng_;
+    if (!in) return "the generator state does not read back";
+    phase_ = Phase(phase);
+    open_time_ = reals[2]; settled_time_ = reals[3]; last_discharge_time_ = reals[4]; next_sample_ = reals[5]; mass_out_ = reals[6];
+    next_id_ = std::uint32_t(counts[0]); cut_done_ = counts[1] != 0; opened_ = counts[2] != 0;
+    count_out_ = counts[3]; lost_ = counts[4]; batches_ = int(counts[5]);
+    settled_ = HopperResults{};
+    settled_.bulk_density = settled[0]; settled_.packing_fraction = settled[1]; settled_.bed_height = settled[2];
+    settled_.particles_filled = std::size_t(settled[3]); settled_.fill_time = settled[4];
+    psd_filled_ = PsdStats{std::size_t(psd[0]), psd[1], psd[2], psd[3], psd[4], psd[5], psd[6], psd[7], psd[8], psd[9], psd[10], psd[11]};
+    series_.clear();
+    for (std::size_t i = 0; i < t.size(); ++i) series_.push_back({t[i], m[i], std::size_t(c[i]), std::size_t(rem[i]), k[i]});
+    log_ = log;
+    report_ = StepReport{};
+    return "";
+}
+
+}  // namespace hopper

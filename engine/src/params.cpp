@@ -154,6 +154,39 @@ std::vector<ParamSpec> make_specs() {
     }
     b.real("output.every", "s", 0, 1e4, "Interval of the time-series rows (time, energies, contacts).", "1e-3",
            [](Scene& s, const std::string&) -> double& { return s.output_every; }).lo_open = true;
+    auto flag = [&](const std::string& key, const std::string& help, const std::string& def, bool Scene::Output::*m) {
+        auto& s = b.add(key, ParamType::boolean, "-", help, def);
+        s.apply = [m](Scene& sc, const std::string&, const ParamValue& v) { sc.output.*m = std::get<bool>(v); };
+        s.read = [m](const Scene& sc, const std::string&) -> std::optional<ParamValue> { return sc.output.*m; };
+    };
+    flag("output.snapshots",
+         "Write particle snapshots (position, velocity, angular velocity, diameter, collision force, id) into run.h5 "
+         "(with the sidecar run.xdmf for ParaView) every output.snapshot_every. false: run.h5 holds the scene, the PSD "
+         "and the time series only. See docs/output-format.md.", "true", &Scene::Output::snapshots);
+    b.real("output.snapshot_every", "s", 0, 1e4,
+           "Interval of the particle snapshots (run.h5, run.xdmf and the VTK files). Larger values thin the output.", "0.05",
+           [](Scene& s, const std::string&) -> double& { return s.output.snapshot_every; }).lo_open = true;
+    flag("output.vtk",
+         "Also write each snapshot as vtk/particles_NNNNNN.vtp, the walls as vtk/walls.vtp and the collection "
+         "particles.pvd (binary, zlib-compressed VTK XML for ParaView).", "true", &Scene::Output::vtk);
+    b.real("output.checkpoint_every", "s", 0, 1e5,
+           "Interval of simulated time between checkpoints (checkpoint.h5, written atomically; hopperdem run --resume "
+           "continues from it). 0: only on SIGINT or SIGTERM.", "0.5",
+           [](Scene& s, const std::string&) -> double& { return s.output.checkpoint_every; });
+    flag("output.analyze",
+         "Run hopperdem analyze on the run directory at the end of the run (needs snapshots of the discharge).", "false",
+         &Scene::Output::analyze);
+    b.real("analysis.bin_size", "m", 0, 1, "Size of the square (r, z) bins of the velocity map and of the radial force profile.",
+           "0.01", [](Scene& s, const std::string&) -> double& { return s.analysis.bin_size; }).lo_open = true;
+    b.real("analysis.z_profile", "m", 0, 100,
+           "Height of the radial collision-force profile; 0: the hopper's cone height (0.052 m for the seed).", "0",
+           [](Scene& s, const std::string&) -> double& { return s.analysis.z_profile; });
+    b.real("analysis.slab", "m", 0, 1, "Thickness of the slab around analysis.z_profile whose particles make the force profile.",
+           "0.01", [](Scene& s, const std::string&) -> double& { return s.analysis.slab; }).lo_open = true;
+    b.real("analysis.mass_fraction", "-", 0, 1,
+           "The analysis window: the snapshots after the outlet opened until this fraction of the finally discharged mass "
+           "has left (the seed's first half: 0.5).", "0.5",
+           [](Scene& s, const std::string&) -> double& { return s.analysis.mass_fraction; }).lo_open = true;
     {
         auto& s = b.add("render.view", ParamType::choice, "-",
                         "Named camera view of rendered frames: side (a section through the axis, cut-away on), top, iso. "

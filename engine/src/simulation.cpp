@@ -1,5 +1,7 @@
 #include "hopper/simulation.h"
 
+#include "hopper/fields.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -483,6 +485,132 @@ std::uint64_t Simulation::state_hash() const {
     mix(p_.v.data(), p_.v.size() * sizeof(Vec3));
     mix(p_.w.data(), p_.w.size() * sizeof(Vec3));
     return h;
+}
+
+}  // namespace hopper
+
+// ---- checkpoints ----------------------------------------------------------------------------
+
+namespace hopper {
+
+void Simulation::save(Archive& ar, const std::string& pre) const {
+    for (const auto& f : particle_fields()) {
+        if (!f.state) continue;
+        const std::string n = pre + "particles/" + std::string(f.name);
+        switch (f.store) {
+            case FieldStore::vec3: ar.put(n, p_.*f.vec3); break;
+            case FieldStore::real: ar.put(n, p_.*f.real); break;
+            case FieldStore::u32: ar.put(n, p_.*f.u32); break;
+            case FieldStore::u16: ar.put(n, p_.*f.u16); break;
+            case FieldStore::derived: break;
+        }
+    }
+    ar.put(pre + "record_forces", std::uint64_t(p_.force_recording() ? 1 : 0));
+    ar.put(pre + "pairs/offset", pairs_.offset);
+    ar.put(pre + "pairs/j", pairs_.j);
+    ar.put(pre + "pairs/hist", pairs_.hist);
+    ar.put(pre + "pairs/image", pairs_.image);
+    ar.put(pre + "walls/offset", wlist_.offset);
+    ar.put(pre + "walls/wall", wlist_.wall);
+    ar.put(pre + "walls/elem", wlist_.elem);
+    ar.put(pre + "walls/hist", wlist_.hist);
+    ar.put(pre + "x_at_build", x_at_build_);
+    ar.put(pre + "skin", skin_);
+    ar.put(pre + "time", time_);
+    ar.put(pre + "steps", std::uint64_t(steps_));
+    ar.put(pre + "need_rebuild", std::uint64_t(need_rebuild_ ? 1 : 0));
+    ar.put(pre + "rebuilds", std::uint64_t(prof_.rebuilds));
+    ar.put(pre + "max_overlap", max_overlap_);
+    ar.put(pre + "contacts", std::uint64_t(n_contacts_));
+    ar.put(pre + "max_overlap_at", std::uint64_t(max_overlap_at_));
+    ar.put(pre + "threads", std::uint64_t(pool_->size()));
+    std::vector<std::uint8_t> enabled;
+    for (const auto& w : model_.walls) enabled.push_back(w.enabled ? 1 : 0);
+    ar.put(pre + "wall_enabled", enabled);
+    // The live parameters (the GUI may have changed them since the scene was read).
+    const auto& pp = model_.particle_particle;
+    const auto& pw = model_.particle_wall;
+    ar.put(pre + "live", std::vector<double>{model_.dt, model_.gravity.x(), model_.gravity.y(), model_.gravity.z(),
+                                              pp.restitution, pp.friction, pp.rolling_friction, pw.restitution,
+                                              pw.friction, pw.rolling_friction});
+}
+
+std::string Simulation::load(const Archive& ar, const std::string& pre) {
+    std::vector<std::uint8_t> enabled;
+    if (!ar.get(pre + "wall_enabled", enabled)) return ar.error();
+    if (enabled.size() != model_.walls.size())
+        return "the checkpoint has " + std::to_string(enabled.size()) + " walls, the scene " + std::to_string(model_.walls.size());
+    std::vector<double> live;
+    if (!ar.get(pre + "live", live) || live.size() != 10) return "missing entry '" + pre + "live'";
+    std::uint64_t rec = 0, steps = 0, need = 0, rebuilds = 0, contacts = 0, at = 0;
+    double skin = 0, time = 0, maxov = 0;
+    if (!ar.get_scalar(pre + "record_forces", rec) || !ar.get_scalar(pre + "steps", steps) ||
+        !ar.get_scalar(pre + "need_rebuild", need) || !ar.get_scalar(pre + "rebuilds", rebuilds) ||
+        !ar.get_scalar(pre + "contacts", contacts) || !ar.get_scalar(pre + "max_overlap_at", at) ||
+        !ar.get_scalar(pre + "skin", skin) || !ar.get_scalar(pre + "time", time) ||
+        !ar.get_scalar(pre + "max_overlap", maxov))
+        return ar.error();
+    // Live parameters first: setup_constants() resets the history arrays, which are loaded after.
+    model_.dt = live[0];
+    model_.gravity = Vec3(live[1], live[2], live[3]);
+    model_.particle_particle = {live[4], live[5], live[6]};
+    model_.particle_wall = {live[7], live[8], live[9]};
+    model_.record_forces = rec != 0;
+    p_.set_force_recording(rec != 0);
+    setup_constants();
+    Particles np = p_;
+    for (const auto& f : particle_fields()) {
+        if (!f.state) continue;
+        const std::string n = pre + "particles/" + std::string(f.name);
+        bool ok = true;
+        switch (f.store) {
+            case FieldStore::vec3: ok = ar.get(n, np.*f.vec3); break;
+            case FieldStore::real: ok = ar.get(n, np.*f.real); break;
+            case FieldStore::u32: ok = ar.get(n, np.*f.u32); break;
+            case FieldStore::u16: ok = ar.get(n, np.*f.u16); break;
+            case FieldStore::derived: break;
+        }
+        if (!ok) return ar.error();
+    }
+    const std::size_t N = np.x.size();
+    for (const auto& f : particle_fields()) {
+        if (!f.state || f.store == FieldStore::derived) continue;
+        std::size_t n = 0;
+        switch (f.store) {
+            case FieldStore::vec3: n = (np.*f.vec3).size(); break;
+            case FieldStore::real: n = (np.*f.real).size(); break;
+            case FieldStore::u32: n = (np.*f.u32).size(); break;
+            case FieldStore::u16: n = (np.*f.u16).size(); break;
+            case FieldStore::derived: break;
+        }
+        if (n != N && !(f.optional && n == 0 && rec == 0)) return "particle array '" + std::string(f.name) + "' has the wrong length";
+    }
+    PairList pl;
+    WallList wl;
+    std::vector<Vec3> xb;
+    if (!ar.get(pre + "pairs/offset", pl.offset) || !ar.get(pre + "pairs/j", pl.j) || !ar.get(pre + "pairs/hist", pl.hist) ||
+        !ar.get(pre + "pairs/image", pl.image) || !ar.get(pre + "walls/offset", wl.offset) ||
+        !ar.get(pre + "walls/wall", wl.wall) || !ar.get(pre + "walls/elem", wl.elem) || !ar.get(pre + "walls/hist", wl.hist) ||
+        !ar.get(pre + "x_at_build", xb))
+        return ar.error();
+    if (pl.offset.size() != N + 1 || wl.offset.size() != N + 1 || xb.size() != N)
+        return "the neighbour lists do not match the particle count";
+    p_ = std::move(np);
+    pairs_ = std::move(pl);
+    wlist_ = std::move(wl);
+    x_at_build_ = std::move(xb);
+    for (std::size_t k = 0; k < enabled.size(); ++k) model_.walls[k].enabled = enabled[k] != 0;
+    skin_ = skin;
+    time_ = time;
+    steps_ = steps;
+    need_rebuild_ = need != 0;
+    prof_ = StepProfile{};
+    prof_.rebuilds = rebuilds;
+    max_overlap_ = maxov;
+    n_contacts_ = contacts;
+    max_overlap_at_ = Index(at);
+    report_ = StepReport{};
+    return "";
 }
 
 }  // namespace hopper

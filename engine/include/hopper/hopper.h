@@ -111,6 +111,13 @@ public:
     /// What stopped the run (the simulation's report, or a particle lost from the hopper).
     const StepReport& report() const { return report_.status != StepStatus::ok ? report_ : sim_->report(); }
 
+    /// Checkpoint: the simulation (Simulation::save) and the scenario's own state: the phase,
+    /// the generator, the fill and discharge counters, the discharge series and the log.
+    void save(Archive& ar) const;
+    /// Restores what save() wrote into a run built from the same scene. Returns "" or what did
+    /// not match.
+    std::string load(const Archive& ar);
+
 private:
     /// Random sequential placement of diameters d (sorted, largest first) in z = [z_lo, z_hi],
     /// growing z_hi up to z_cap when crowded; appends to P. Returns the final z_hi.

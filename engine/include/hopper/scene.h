@@ -57,6 +57,20 @@ struct Scene {
     bool end_time_set = false;        ///< end_time given in the file or by --set
     long long seed = 1;
     double output_every = 1e-3;       ///< time-series interval (unit: s)
+    /// Files of a run beyond the summary (docs/output-format.md).
+    struct Output {
+        bool snapshots = true;            ///< particle snapshots in run.h5 (and run.xdmf)
+        double snapshot_every = 0.05;     ///< (unit: s)
+        bool vtk = true;                  ///< a .vtp per snapshot, walls.vtp and particles.pvd
+        double checkpoint_every = 0.5;    ///< (unit: s); 0: only on SIGINT/SIGTERM
+        bool analyze = false;             ///< run the analysis at the end
+    } output;
+    struct Analysis {
+        double bin_size = 0.01;           ///< (r, z) bin (unit: m)
+        double z_profile = 0;             ///< height of the force profile (unit: m); 0: the cone height
+        double slab = 0.01;               ///< its slab thickness (unit: m)
+        double mass_fraction = 0.5;       ///< window: up to this fraction of the discharged mass
+    } analysis;
     std::map<std::string, Material> materials;  ///< by name (sorted: material index order)
     std::vector<std::string> material_order;
     std::map<std::string, WallSpec> walls;

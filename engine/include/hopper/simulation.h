@@ -10,6 +10,7 @@
 //   4. half kick with the new forces
 #pragma once
 
+#include "hopper/archive.h"
 #include "hopper/contact_law.h"
 #include "hopper/neighbor.h"
 #include "hopper/particles.h"
@@ -103,6 +104,15 @@ public:
     void invalidate_lists() { need_rebuild_ = true; }
     /// Recomputes forces at the current positions (after external edits of the state).
     void refresh_forces();
+
+    /// Checkpoint: the complete state (every particle array of the field registry, the pair and
+    /// wall lists with their contact history, the positions at the last build, time, steps, the
+    /// rebuild flag, the gates' state, the live parameters) into `ar` under `prefix`.
+    void save(Archive& ar, const std::string& prefix = "sim/") const;
+    /// Restores what save() wrote into a Simulation built from the same model; the next step
+    /// then gives the same bits as the saved run's next step (same thread count). Returns ""
+    /// or what did not match.
+    std::string load(const Archive& ar, const std::string& prefix = "sim/");
 
     /// Direct access for scene set-up and tests; call refresh_forces() after editing.
     Particles& mutable_particles() { return p_; }

@@ -1,0 +1,484 @@
+#include "hopper/io/h5.h"
+
+#include "hopper/io/files.h"
+
+#include <hdf5.h>
+
+#include <cstdio>
+#include <cstring>
+#include <fcntl.h>
+#include <fstream>
+#include <iomanip>
+#include <sstream>
+#include <unistd.h>
+
+namespace hopper::io {
+
+namespace {
+
+/// Closes an HDF5 handle at the end of a scope.
+struct H {
+    hid_t id = -1;
+    herr_t (*close)(hid_t) = nullptr;
+    H(hid_t i, herr_t (*c)(hid_t)) : id(i), close(c) {}
+    ~H() { if (id >= 0 && close) close(id); }
+    H(const H&) = delete;
+    H& operator=(const H&) = delete;
+    operator hid_t() const { return id; }
+    bool ok() const { return id >= 0; }
+};
+
+/// Silences HDF5's own error printing (we report errors ourselves). Per thread: Debian's
+/// libhdf5 is built thread-safe, with an error stack per thread.
+void quiet() {
+    thread_local bool done = false;
+    if (!done) { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); done = true; }
+}
+
+hid_t lcpl_intermediate() {
+    static hid_t p = [] { hid_t l = H5Pcreate(H5P_LINK_CREATE); H5Pset_create_intermediate_group(l, 1); return l; }();
+    return p;
+}
+
+hid_t mem_type(Archive::Type t) {
+    switch (t) {
+        case Archive::Type::f64: return H5T_NATIVE_DOUBLE;
+        case Archive::Type::u64: return H5T_NATIVE_UINT64;
+        case Archive::Type::i64: return H5T_NATIVE_INT64;
+        case Archive::Type::u32: return H5T_NATIVE_UINT32;
+        case Archive::Type::u16: return H5T_NATIVE_UINT16;
+        case Archive::Type::u8: case Archive::Type::text: return H5T_NATIVE_UINT8;
+    }
+    return H5T_NATIVE_UINT8;
+}
+
+bool attr_string(hid_t obj, const char* name, const std::string& value) {
+    H type(H5Tcopy(H5T_C_S1), H5Tclose);
+    H5Tset_size(type, value.size() + 1);  // with its terminating NUL
+    H5Tset_cset(type, H5T_CSET_UTF8);
+    H space(H5Screate(H5S_SCALAR), H5Sclose);
+    if (H5Aexists(obj, name) > 0) H5Adelete(obj, name);
+    H a(H5Acreate2(obj, name, type, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
+    if (!a.ok()) return false;
+    return H5Awrite(a, type, value.c_str()) >= 0;
+}
+
+template <class T>
+bool attr_num(hid_t obj, const char* name, T value, hid_t type) {
+    H space(H5Screate(H5S_SCALAR), H5Sclose);
+    if (H5Aexists(obj, name) > 0) H5Adelete(obj, name);
+    H a(H5Acreate2(obj, name, type, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
+    return a.ok() && H5Awrite(a, type, &value) >= 0;
+}
+
+bool read_attr_double(hid_t obj, const char* name, double& out) {
+    if (H5Aexists(obj, name) <= 0) return false;
+    H a(H5Aopen(obj, name, H5P_DEFAULT), H5Aclose);
+    return a.ok() && H5Aread(a, H5T_NATIVE_DOUBLE, &out) >= 0;
+}
+
+bool read_attr_string(hid_t obj, const char* name, std::string& out) {
+    if (H5Aexists(obj, name) <= 0) return false;
+    H a(H5Aopen(obj, name, H5P_DEFAULT), H5Aclose);
+    H type(H5Aget_type(a), H5Tclose);
+    const std::size_t n = H5Tget_size(type);
+    if (H5Tget_class(type) != H5T_STRING || H5Tis_variable_str(type) > 0) return false;
+    std::string s(n, '\0');
+    if (H5Aread(a, type, s.data()) < 0) return false;  // the file's own type: no cset conversion
+    while (!s.empty() && s.back() == '\0') s.pop_back();
+    out = s;
+    return true;
+}
+
+/// A string dataset (fixed length, UTF-8), readable by h5py as bytes.
+bool write_string_dataset(hid_t loc, const std::string& name, const std::string& value) {
+    H type(H5Tcopy(H5T_C_S1), H5Tclose);
+    H5Tset_size(type, value.size() + 1);  // with its terminating NUL
+    H5Tset_cset(type, H5T_CSET_UTF8);
+    H space(H5Screate(H5S_SCALAR), H5Sclose);
+    if (H5Lexists(loc, name.c_str(), H5P_DEFAULT) > 0) H5Ldelete(loc, name.c_str(), H5P_DEFAULT);
+    H d(H5Dcreate2(loc, name.c_str(), type, space, lcpl_intermediate(), H5P_DEFAULT, H5P_DEFAULT), H5Dclose);
+    if (!d.ok()) return false;
+    return H5Dwrite(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, value.c_str()) >= 0;
+}
+
+/// A numeric dataset of rows x cols; chunked and compressed when `compress` and not empty.
+bool write_array(hid_t loc, const std::string& name, hid_t mtype, hid_t ftype, std::size_t rows, std::size_t cols,
+                 const void* data, bool compress) {
+    hsize_t dims[2] = {rows, cols};
+    const int rank = cols == 1 ? 1 : 2;
+    H space(H5Screate_simple(rank, dims, nullptr), H5Sclose);
+    H dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
+    if (compress && rows > 0) {
+        hsize_t chunk[2] = {std::min<hsize_t>(rows, 16384), cols};
+        H5Pset_chunk(dcpl, rank, chunk);
+        H5Pset_shuffle(dcpl);
+        H5Pset_deflate(dcpl, 4);
+    }
+    if (H5Lexists(loc, name.c_str(), H5P_DEFAULT) > 0) H5Ldelete(loc, name.c_str(), H5P_DEFAULT);
+    H d(H5Dcreate2(loc, name.c_str(), ftype, space, lcpl_intermediate(), dcpl, H5P_DEFAULT), H5Dclose);
+    if (!d.ok()) return false;
+    if (rows * cols == 0) return true;
+    return H5Dwrite(d, mtype, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) >= 0;
+}
+
+bool fsync_path(const fs::path& p, bool dir) {
+    const int fd = ::open(p.c_str(), dir ? O_RDONLY | O_DIRECTORY : O_RDONLY);
+    if (fd < 0) return false;
+    const bool ok = ::fsync(fd) == 0;
+    ::close(fd);
+    return ok;
+}
+
+std::string group_name(std::size_t index) {
+    std::ostringstream o;
+    o << "/snapshots/" << std::setw(6) << std::setfill('0') << index;
+    return o.str();
+}
+
+bool read_snapshot_info(hid_t file, const std::string& group, SnapshotInfo& s) {
+    H g(H5Gopen2(file, group.c_str(), H5P_DEFAULT), H5Gclose);
+    if (!g.ok()) return false;
+    s.group = group;
+    double v = 0;
+    if (!read_attr_double(g, "time_s", s.time)) return false;
+    if (read_attr_double(g, "index", v)) s.index = std::size_t(v);
+    if (read_attr_double(g, "step", v)) s.step = std::uint64_t(v);
+    read_attr_double(g, "time_since_open_s", s.time_since_open);
+    read_attr_double(g, "discharged_mass_kg", s.discharged_mass);
+    if (read_attr_double(g, "count", v)) s.count = std::size_t(v);
+    read_attr_string(g, "phase", s.phase);
+    return true;
+}
+
+std::vector<SnapshotInfo> read_index(hid_t file) {
+    std::vector<SnapshotInfo> out;
+    if (H5Lexists(file, "/snapshots", H5P_DEFAULT) <= 0) return out;
+    H g(H5Gopen2(file, "/snapshots", H5P_DEFAULT), H5Gclose);
+    H5G_info_t info;
+    H5Gget_info(g, &info);
+    std::vector<std::string> names;
+    for (hsize_t k = 0; k < info.nlinks; ++k) {
+        char buf[64];
+        if (H5Lget_name_by_idx(g, ".", H5_INDEX_NAME, H5_ITER_INC, k, buf, sizeof buf, H5P_DEFAULT) > 0) names.push_back(buf);
+    }
+    for (const auto& n : names) {
+        SnapshotInfo s;
+        if (read_snapshot_info(file, "/snapshots/" + n, s)) out.push_back(s);
+    }
+    return out;
+}
+
+}  // namespace
+
+// ---- checkpoints ----------------------------------------------------------------------------
+
+bool write_checkpoint(const Archive& ar, const fs::path& path, std::string& err) {
+    quiet();
+    const fs::path tmp = path.string() + ".tmp";
+    {
+        H f(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
+        if (!f.ok()) { err = "cannot create " + tmp.string(); return false; }
+        attr_string(f, "format", "hopperdem-checkpoint");
+        attr_num<int>(f, "format_version", 1, H5T_NATIVE_INT);
+        for (const auto& [name, e] : ar.entries()) {
+            const hid_t t = mem_type(e.type);
+            if (!write_array(f, name, t, t, e.rows, e.cols, e.bytes.data(), false)) {
+                err = "cannot write entry " + name + " to " + tmp.string();
+                return false;
+            }
+            H d(H5Dopen2(f, name.c_str(), H5P_DEFAULT), H5Dclose);
+            attr_num<int>(d, "archive_type", int(e.type), H5T_NATIVE_INT);
+            attr_num<unsigned long long>(d, "rows", e.rows, H5T_NATIVE_ULLONG);
+        }
+        // "complete" last: a file without it was cut short (never renamed into place anyway).
+        attr_num<int>(f, "complete", 1, H5T_NATIVE_INT);
+        if (H5Fflush(f, H5F_SCOPE_GLOBAL) < 0) { err = "cannot flush " + tmp.string(); return false; }
+    }
+    if (!fsync_path(tmp, false)) { err = "cannot fsync " + tmp.string(); return false; }
+    std::error_code ec;
+    fs::rename(tmp, path, ec);
+    if (ec) { err = "cannot rename " + tmp.string() + ": " + ec.message(); return false; }
+    fsync_path(path.parent_path().empty() ? fs::path(".") : path.parent_path(), true);
+    return true;
+}
+
+namespace {
+struct VisitCtx {
+    Archive* ar;
+    std::string err;
+};
+herr_t visit_entry(hid_t obj, const char* name, const H5O_info_t* info, void* data) {
+    auto* ctx = static_cast<VisitCtx*>(data);
+    if (info->type != H5O_TYPE_DATASET) return 0;
+    H d(H5Dopen2(obj, name, H5P_DEFAULT), H5Dclose);
+    int type = -1;
+    if (H5Aexists(d, "archive_type") <= 0) return 0;
+    {
+        H a(H5Aopen(d, "archive_type", H5P_DEFAULT), H5Aclose);
+        H5Aread(a, H5T_NATIVE_INT, &type);
+    }
+    if (type < 0 || type > int(Archive::Type::text)) { ctx->err = std::string("bad type of entry ") + name; return -1; }
+    const auto t = Archive::Type(type);
+    H space(H5Dget_space(d), H5Sclose);
+    hsize_t dims[2] = {0, 1};
+    const int rank = H5Sget_simple_extent_ndims(space);
+    H5Sget_simple_extent_dims(space, dims, nullptr);
+    const std::size_t rows = dims[0], cols = rank == 2 ? dims[1] : 1;
+    std::vector<unsigned char> bytes(rows * cols * Archive::type_size(t));
+    if (!bytes.empty() && H5Dread(d, mem_type(t), H5S_ALL, H5S_ALL, H5P_DEFAULT, bytes.data()) < 0) {
+        ctx->err = std::string("cannot read entry ") + name;
+        return -1;
+    }
+    ctx->ar->put_raw(name, t, rows, cols, bytes.data());
+    return 0;
+}
+}  // namespace
+
+bool read_checkpoint(const fs::path& path, Archive& ar, std::string& err) {
+    quiet();
+    if (!fs::exists(path)) { err = "no checkpoint at " + path.string(); return false; }
+    H f(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+    if (!f.ok()) { err = path.string() + " is not a readable HDF5 file"; return false; }
+    std::string format;
+    double complete = 0;
+    if (!read_attr_string(f, "format", format) || format != "hopperdem-checkpoint") {
+        err = path.string() + " is not a hopperdem checkpoint";
+        return false;
+    }
+    if (!read_attr_double(f, "complete", complete) || complete != 1) { err = path.string() + " is incomplete"; return false; }
+    VisitCtx ctx{&ar, {}};
+    if (H5Ovisit(f, H5_INDEX_NAME, H5_ITER_INC, visit_entry, &ctx) < 0) {
+        err = path.string() + ": " + (ctx.err.empty() ? "cannot read" : ctx.err);
+        return false;
+    }
+    return true;
+}
+
+// ---- the run file ---------------------------------------------------------------------------
+
+RunFile::~RunFile() { close(); }
+
+void RunFile::close() {
+    if (file_ >= 0) {
+        H5Fflush(hid_t(file_), H5F_SCOPE_GLOBAL);
+        H5Fclose(hid_t(file_));
+    }
+    file_ = -1;
+}
+
+bool RunFile::create(const fs::path& path, const RunMeta& meta, std::string& err) {
+    quiet();
+    close();
+    path_ = path;
+    index_.clear();
+    const hid_t f = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+    if (f < 0) { err = "cannot create " + path.string(); return false; }
+    file_ = f;
+    attr_string(f, "format", "hopperdem-run");
+    attr_num<int>(f, "format_version", 1, H5T_NATIVE_INT);
+    attr_string(f, "scene_name", meta.scene_name);
+    attr_string(f, "scene_file", meta.scene_file);
+    attr_num<int>(f, "threads", meta.threads, H5T_NATIVE_INT);
+    attr_num<double>(f, "dt_s", meta.dt, H5T_NATIVE_DOUBLE);
+    std::string sets;
+    for (const auto& s : meta.overrides) sets += s + "\n";
+    bool ok = write_string_dataset(f, "/scene/text", meta.scene_text) && write_string_dataset(f, "/scene/overrides", sets);
+    {
+        H g(H5Gcreate2(f, "/snapshots", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+        ok = ok && g.ok();
+        for (const auto* fd : snapshot_fields()) {
+            attr_string(g, (std::string(fd->name) + "_unit").c_str(), std::string(fd->unit));
+        }
+    }
+    if (!meta.psd.empty()) ok = ok && write_attributes("/psd", meta.psd, err);
+    if (!meta.hopper.empty()) ok = ok && write_attributes("/hopper", meta.hopper, err);
+    if (!ok) { err = "cannot write the metadata of " + path.string(); return false; }
+    H5Fflush(f, H5F_SCOPE_GLOBAL);
+    return true;
+}
+
+bool RunFile::reopen(const fs::path& path, double after_time, std::string& err) {
+    quiet();
+    close();
+    path_ = path;
+    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    if (f < 0) { err = path.string() + " cannot be opened (cut short by a kill?)"; return false; }
+    file_ = f;
+    auto all = read_index(f);
+    index_.clear();
+    for (const auto& s : all) {
+        if (s.time > after_time) H5Ldelete(f, s.group.c_str(), H5P_DEFAULT);
+        else index_.push_back(s);
+    }
+    return true;
+}
+
+bool RunFile::write_snapshot(const SnapshotFrame& fr, std::string& err) {
+    quiet();
+    if (file_ < 0) { err = "the run file is not open"; return false; }
+    const hid_t f = hid_t(file_);
+    const std::string gname = group_name(fr.index);
+    if (H5Lexists(f, gname.c_str(), H5P_DEFAULT) > 0) H5Ldelete(f, gname.c_str(), H5P_DEFAULT);
+    H g(H5Gcreate2(f, gname.c_str(), lcpl_intermediate(), H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+    if (!g.ok()) { err = "cannot create " + gname + " in " + path_.string(); return false; }
+    attr_num<double>(g, "time_s", fr.time, H5T_NATIVE_DOUBLE);
+    attr_num<double>(g, "index", double(fr.index), H5T_NATIVE_DOUBLE);
+    attr_num<double>(g, "step", double(fr.step), H5T_NATIVE_DOUBLE);
+    attr_num<double>(g, "time_since_open_s", fr.time_since_open, H5T_NATIVE_DOUBLE);
+    attr_num<double>(g, "discharged_mass_kg", fr.discharged_mass, H5T_NATIVE_DOUBLE);
+    attr_num<double>(g, "count", double(fr.count), H5T_NATIVE_DOUBLE);
+    attr_string(g, "phase", fr.phase);
+    for (const auto& c : fr.columns) {
+        const std::string n(c.field->name);
+        const bool ok = c.field->store == FieldStore::u32
+                            ? write_array(g, n, H5T_NATIVE_UINT32, H5T_STD_U32LE, fr.count, 1, c.ids.data(), true)
+                            : write_array(g, n, H5T_NATIVE_FLOAT, H5T_IEEE_F32LE, fr.count, std::size_t(c.field->components),
+                                          c.values.data(), true);
+        if (!ok) { err = "cannot write " + gname + "/" + n + " in " + path_.string(); return false; }
+        H d(H5Dopen2(g, n.c_str(), H5P_DEFAULT), H5Dclose);
+        attr_string(d, "unit", std::string(c.field->unit));
+    }
+    H5Fflush(f, H5F_SCOPE_GLOBAL);
+    SnapshotInfo s;
+    s.group = gname; s.index = fr.index; s.time = fr.time; s.step = fr.step; s.phase = fr.phase;
+    s.time_since_open = fr.time_since_open; s.discharged_mass = fr.discharged_mass; s.count = fr.count;
+    index_.push_back(s);
+    return true;
+}
+
+bool RunFile::write_table(const std::string& group, const std::vector<std::pair<std::string, std::vector<double>>>& cols,
+                          std::string& err) {
+    quiet();
+    if (file_ < 0) { err = "the run file is not open"; return false; }
+    const hid_t f = hid_t(file_);
+    for (const auto& [name, v] : cols)
+        if (!write_array(f, group + "/" + name, H5T_NATIVE_DOUBLE, H5T_IEEE_F64LE, v.size(), 1, v.data(), true)) {
+            err = "cannot write " + group + "/" + name + " in " + path_.string();
+            return false;
+        }
+    H5Fflush(f, H5F_SCOPE_GLOBAL);
+    return true;
+}
+
+bool RunFile::write_attributes(const std::string& group, const std::map<std::string, double>& attrs, std::string& err) {
+    quiet();
+    if (file_ < 0) { err = "the run file is not open"; return false; }
+    const hid_t f = hid_t(file_);
+    if (H5Lexists(f, group.c_str(), H5P_DEFAULT) <= 0) {
+        H g(H5Gcreate2(f, group.c_str(), lcpl_intermediate(), H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+    }
+    H g(H5Gopen2(f, group.c_str(), H5P_DEFAULT), H5Gclose);
+    if (!g.ok()) { err = "cannot open " + group + " in " + path_.string(); return false; }
+    for (const auto& [k, v] : attrs)
+        if (!attr_num<double>(g, k.c_str(), v, H5T_NATIVE_DOUBLE)) { err = "cannot write " + group + "@" + k; return false; }
+    return true;
+}
+
+// ---- reading --------------------------------------------------------------------------------
+
+RunReader::~RunReader() {
+    if (file_ >= 0) H5Fclose(hid_t(file_));
+}
+
+bool RunReader::open(const fs::path& path, std::string& err) {
+    quiet();
+    if (!fs::exists(path)) { err = "no run file at " + path.string(); return false; }
+    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    if (f < 0) { err = path.string() + " is not a readable HDF5 file"; return false; }
+    file_ = f;
+    std::string format;
+    if (!read_attr_string(f, "format", format) || format != "hopperdem-run") {
+        err = path.string() + " is not a hopperdem run file";
+        return false;
+    }
+    index_ = read_index(f);
+    return true;
+}
+
+namespace {
+bool read_dataset(hid_t file, const std::string& name, hid_t mtype, std::size_t elem, std::vector<unsigned char>& out,
+                  std::string& err) {
+    H d(H5Dopen2(file, name.c_str(), H5P_DEFAULT), H5Dclose);
+    if (!d.ok()) { err = "no dataset " + name; return false; }
+    H space(H5Dget_space(d), H5Sclose);
+    const hssize_t n = H5Sget_simple_extent_npoints(space);
+    out.resize(std::size_t(n) * elem);
+    if (n > 0 && H5Dread(d, mtype, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0) { err = "cannot read " + name; return false; }
+    return true;
+}
+}  // namespace
+
+bool RunReader::read(const SnapshotInfo& s, const std::string& field, std::vector<float>& out, std::string& err) const {
+    std::vector<unsigned char> b;
+    if (!read_dataset(hid_t(file_), s.group + "/" + field, H5T_NATIVE_FLOAT, sizeof(float), b, err)) return false;
+    out.resize(b.size() / sizeof(float));
+    std::memcpy(out.data(), b.data(), b.size());
+    return true;
+}
+
+bool RunReader::read_ids(const SnapshotInfo& s, std::vector<std::uint32_t>& out, std::string& err) const {
+    std::vector<unsigned char> b;
+    if (!read_dataset(hid_t(file_), s.group + "/id", H5T_NATIVE_UINT32, 4, b, err)) return false;
+    out.resize(b.size() / 4);
+    std::memcpy(out.data(), b.data(), b.size());
+    return true;
+}
+
+bool RunReader::read_column(const std::string& group, const std::string& name, std::vector<double>& out,
+                            std::string& err) const {
+    std::vector<unsigned char> b;
+    if (!read_dataset(hid_t(file_), group + "/" + name, H5T_NATIVE_DOUBLE, 8, b, err)) return false;
+    out.resize(b.size() / 8);
+    std::memcpy(out.data(), b.data(), b.size());
+    return true;
+}
+
+bool RunReader::read_text(const std::string& dataset, std::string& out, std::string& err) const {
+    H d(H5Dopen2(hid_t(file_), dataset.c_str(), H5P_DEFAULT), H5Dclose);
+    if (!d.ok()) { err = "no dataset " + dataset; return false; }
+    H type(H5Dget_type(d), H5Tclose);
+    const std::size_t n = H5Tget_size(type);
+    std::string s(n, '\0');
+    if (H5Dread(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, s.data()) < 0) { err = "cannot read " + dataset; return false; }
+    while (!s.empty() && s.back() == '\0') s.pop_back();
+    out = s;
+    return true;
+}
+
+bool RunReader::read_attribute(const std::string& object, const std::string& name, double& out) const {
+    H o(H5Oopen(hid_t(file_), object.c_str(), H5P_DEFAULT), H5Oclose);
+    return o.ok() && read_attr_double(o, name.c_str(), out);
+}
+
+// ---- XDMF -----------------------------------------------------------------------------------
+
+bool write_xdmf(const fs::path& path, const std::string& h5_name, const std::vector<SnapshotInfo>& snaps, std::string& err) {
+    std::ostringstream o;
+    o.precision(10);
+    o << "<?xml version=\"1.0\" ?>\n<!DOCTYPE Xdmf SYSTEM \"Xdmf.dtd\" []>\n<Xdmf Version=\"3.0\">\n <Domain>\n"
+      << "  <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+    for (const auto& s : snaps) {
+        const std::size_t n = s.count;
+        o << "   <Grid Name=\"snapshot_" << s.index << "\" GridType=\"Uniform\">\n"
+          << "    <Time Value=\"" << s.time << "\"/>\n"
+          << "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << n << "\" NodesPerElement=\"1\"/>\n";
+        for (const auto* f : snapshot_fields()) {
+            const bool u = f->store == FieldStore::u32;
+            const std::string item = "<DataItem Dimensions=\"" + std::to_string(n) + (f->components == 3 ? " 3" : "") +
+                                     "\" NumberType=\"" + (u ? "UInt" : "Float") + "\" Precision=\"4\" Format=\"HDF\">" +
+                                     h5_name + ":" + s.group + "/" + std::string(f->name) + "</DataItem>";
+            if (f->name == "position") {
+                o << "    <Geometry GeometryType=\"XYZ\">" << item << "</Geometry>\n";
+            } else {
+                o << "    <Attribute Name=\"" << f->name << "\" AttributeType=\"" << (f->components == 3 ? "Vector" : "Scalar")
+                  << "\" Center=\"Node\">" << item << "</Attribute>\n";
+            }
+        }
+        o << "   </Grid>\n";
+    }
+    o << "  </Grid>\n </Domain>\n</Xdmf>\n";
+    return write_text_atomic(path, o.str(), err);
+}
+
+}  // namespace hopper::io
