@@ -44,6 +44,11 @@ endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
+# Output (engine_io): HDF5 run files and checkpoints, VTK XML for ParaView. FindHDF5 probes
+# with a C compiler.
+enable_language(C)
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOXML)
 
 add_subdirectory(engine)
 add_subdirectory(app)

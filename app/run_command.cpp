@@ -409,6 +409,11 @@ int run_scene(const RunOptions& opt_in) {
     j["potential_energy_J"] = e.potential;
     j["neighbor_rebuilds"] = sim->profile().rebuilds;
     {
+        char h[32];
+        std::snprintf(h, sizeof h, "%016llx", (unsigned long long)sim->state_hash());
+        j["state_hash"] = h;  // FNV-1a of x, v, w: a resumed run and an uninterrupted one agree (same threads)
+    }
+    {
         const auto& pr = sim->profile();
         j["time_share"] = {{"neighbor_s", pr.t_neighbor}, {"pair_contacts_s", pr.t_pairs}, {"wall_contacts_s", pr.t_walls},
                            {"integration_s", pr.t_integrate}};

@@ -22,9 +22,7 @@ target_link_libraries(engine_scene PUBLIC engine PRIVATE tomlplusplus::tomlplusp
 
 # Output: the HDF5 run file, XDMF, checkpoints (HDF5 C API) and VTK XML files for ParaView.
 # Apart from `engine`, which stays Eigen-only; linked by the command line and the tests.
-enable_language(C)  # FindHDF5 probes with a C compiler
-find_package(HDF5 REQUIRED COMPONENTS C)
-find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOXML)
+# (HDF5 and VTK are found in the top-level CMakeLists.txt: the tests use VTK's readers too.)
 add_library(engine_io
   src/io/frame.cpp
   src/io/h5.cpp

@@ -21,6 +21,10 @@ add_dependencies(test_cli hopperdem)
 hopper_test(test_psd)
 hopper_test(test_hopper)
 hopper_test(test_stability)
+# Output and restart: HDF5 run file and checkpoints, VTK read back with VTK's readers, analysis.
+hopper_test(test_io)
+target_link_libraries(test_io PRIVATE engine_io VTK::IOXML VTK::CommonDataModel VTK::CommonCore)
+add_dependencies(test_io hopperdem)
 
 # The full lab scene (minutes): labelled slow; `ctest -LE slow` leaves it out.
 add_executable(test_lab test_lab.cpp)
