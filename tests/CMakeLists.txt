@@ -37,4 +37,7 @@ if(HOPPER_BUILD_GUI)
   hopper_test(test_render)
   target_link_libraries(test_render PRIVATE render)
   add_dependencies(test_render hopperdem)
+  # The field registry, and the colour menu checked against it.
+  hopper_test(test_fields)
+  target_link_libraries(test_fields PRIVATE render)
 endif()

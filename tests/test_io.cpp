@@ -411,6 +411,21 @@ TEST(Io, VtkAndXdmfReadBack) {
         }
     }
     EXPECT_EQ(items, rd.snapshots().size() * hopper::snapshot_fields().size());
+    // h5py reads the run file (python3-h5py, installed by scripts/setup).
+    const std::string py = "/usr/bin/python3 -c \"import h5py; f = h5py.File('" + (dir / "run.h5").string() +
+                           "', 'r'); s = f['snapshots']; k = sorted(s)[-1]; "
+                           "assert f.attrs['format'] == b'hopperdem-run'; "
+                           "assert s[k]['position'].shape == (s[k].attrs['count'], 3); "
+                           "assert s[k]['velocity'].compression == 'gzip'; "
+                           "assert len(f['discharge/mass_kg']) > 0; print(len(s))\"";
+    std::string pyout;
+    {
+        const auto log = dir / "h5py.log";
+        const int rc = std::system((py + " > " + log.string() + " 2>&1").c_str());
+        pyout = slurp(log);
+        EXPECT_EQ(WEXITSTATUS(rc), 0) << pyout;
+    }
+    EXPECT_EQ(std::stoul(pyout.empty() ? "0" : pyout), rd.snapshots().size()) << pyout;
     // Output sizes are reported.
     const std::string summary = slurp(dir / "summary.json");
     EXPECT_NE(summary.find("\"run_h5_bytes\""), std::string::npos);

@@ -11,12 +11,12 @@ namespace hopperapp {
 namespace {
 
 const FieldInfo kFields[] = {
-    {ColourField::diameter, "diameter", "diameter", "mm", 1e3, false},
-    {ColourField::speed, "velocity", "speed |v|", "m/s", 1.0, false},
-    {ColourField::radial_velocity, "radial-velocity", "radial velocity", "m/s", 1.0, true},
-    {ColourField::vertical_velocity, "vertical-velocity", "vertical velocity", "m/s", 1.0, true},
-    {ColourField::angular_velocity, "angular-velocity", "angular velocity |w|", "rad/s", 1.0, false},
-    {ColourField::force, "force", "contact force sum", "N", 1.0, false},
+    {ColourField::diameter, "diameter", "diameter", "mm", 1e3, false, "diameter"},
+    {ColourField::speed, "velocity", "speed |v|", "m/s", 1.0, false, "velocity"},
+    {ColourField::radial_velocity, "radial-velocity", "radial velocity", "m/s", 1.0, true, "velocity"},
+    {ColourField::vertical_velocity, "vertical-velocity", "vertical velocity", "m/s", 1.0, true, "velocity"},
+    {ColourField::angular_velocity, "angular-velocity", "angular velocity |w|", "rad/s", 1.0, false, "angular_velocity"},
+    {ColourField::force, "force", "contact force sum", "N", 1.0, false, "collision_force"},
 };
 
 }  // namespace

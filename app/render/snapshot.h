@@ -37,6 +37,7 @@ struct FieldInfo {
     const char* unit;    ///< of the displayed values, e.g. "m/s"
     double scale;        ///< SI value * scale = displayed value
     bool is_signed;      ///< diverging colormap, range symmetric about 0
+    const char* source;  ///< the engine field it is computed from (hopper/fields.h; tests/test_fields.cpp checks)
 };
 
 const FieldInfo& field_info(ColourField f);
