@@ -21,21 +21,24 @@ namespace {
 
 bool plot_velocity_map(const hopper::io::AnalysisResult& r, const fs::path& path, std::string& err) {
     Canvas c(760, 760);
-    const double rmax = r.nr * r.bin, zmax = r.nz * r.bin;
+    // The extent of the bed: the occupied bins (splashed particles above it are left out).
+    double rmax = r.bin, zmax = r.bin;
+    for (const auto& b : r.map)
+        if (b.occupied) { rmax = std::max(rmax, b.r0 + r.bin); zmax = std::max(zmax, b.z0 + r.bin); }
     // Equal scales on r and z: the box follows the aspect ratio.
     const int w = 560, h = std::clamp(int(w * zmax / rmax), 200, 600);
     const int wx = std::clamp(int(h * rmax / zmax), 200, 560);
     Axes ax(c, 110, 70, 110 + wx, 70 + h, 0, rmax, 0, zmax);
     double vmax = 0;
-    for (const auto& b : r.map) if (b.samples) vmax = std::max(vmax, std::hypot(b.vr, b.vz));
+    for (const auto& b : r.map) if (b.occupied) vmax = std::max(vmax, std::hypot(b.vr, b.vz));
     if (vmax <= 0) vmax = 1;
     for (const auto& b : r.map) {
-        if (!b.samples) continue;
+        if (!b.occupied) continue;
         ax.cell(b.r0, b.z0, b.r0 + r.bin, b.z0 + r.bin, colormap(std::hypot(b.vr, b.vz) / vmax));
     }
     const double px_per_bin = ax.X(r.bin) - ax.X(0);
     for (const auto& b : r.map) {
-        if (!b.samples) continue;
+        if (!b.occupied) continue;
         const double s = 0.9 * px_per_bin / vmax;
         ax.arrow(b.r0 + 0.5 * r.bin, b.z0 + 0.5 * r.bin, b.vr * s, b.vz * s, kWhite);
     }
@@ -83,8 +86,8 @@ bool plot_forces(const hopper::io::AnalysisResult& r, const fs::path& path, std:
     if (!r.hist_edges.empty()) hi.assign(r.hist_edges.begin() + 1, r.hist_edges.end());
     double hm = 1e-9;
     for (double f : r.hist_fraction) hm = std::max(hm, f);
-    Axes a(c, 110, 70, 860, 330, 0, std::max(1e-9, r.force_max), 0, 1.1 * hm);
-    a.frame("COLLISION FORCE (N)", "FRACTION", "DISTRIBUTION OF COLLISION FORCE MAGNITUDES");
+    Axes a(c, 110, 70, 860, 330, 0, std::max(1e-9, r.hist_edges.empty() ? 1.0 : r.hist_edges.back()), 0, 1.1 * hm);
+    a.frame("COLLISION FORCE (N)", "FRACTION", "DISTRIBUTION OF COLLISION FORCE MAGNITUDES (LAST BIN: ALL ABOVE)");
     a.bars(lo, hi, r.hist_fraction, kBlue);
     double pm = 1e-9, rm = 1e-9;
     for (std::size_t k = 0; k < r.profile_r.size(); ++k) {

@@ -410,7 +410,9 @@ TEST(Io, VtkAndXdmfReadBack) {
             EXPECT_EQ(v.size(), n * std::size_t(f->components)) << group << "/" << field;
         }
     }
-    EXPECT_EQ(items, rd.snapshots().size() * hopper::snapshot_fields().size());
+    std::size_t nonempty = 0;
+    for (const auto& s : rd.snapshots()) nonempty += s.count > 0;
+    EXPECT_EQ(items, nonempty * hopper::snapshot_fields().size());
     // h5py reads the run file (python3-h5py, installed by scripts/setup).
     const std::string py = "/usr/bin/python3 -c \"import h5py; f = h5py.File('" + (dir / "run.h5").string() +
                            "', 'r'); s = f['snapshots']; k = sorted(s)[-1]; "
@@ -481,6 +483,7 @@ TEST(Analysis, SolidBodyRotationPlusDownwardFlow) {
     ASSERT_EQ(r.nz, 10);
     for (const auto& bin : r.map) {
         if (!bin.samples) continue;
+        EXPECT_TRUE(bin.occupied);
         EXPECT_NEAR(bin.vr, 0.0, 1e-6);       // no radial flow: the rotation is azimuthal
         EXPECT_NEAR(bin.vz, -U, 1e-6);
         EXPECT_NEAR(bin.wr, a, 1e-5);

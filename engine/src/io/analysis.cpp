@@ -63,9 +63,25 @@ AnalysisResult analyze_frames(const std::vector<SnapshotFrame>& frames, const An
             b.z0 = k * spec.bin;
         }
     R.force_max = fmax;
+    // The histogram's range: up to the force_quantile of all forces (the tail is long).
+    double fhi = fmax;
+    {
+        std::vector<float> all;
+        for (const auto& fr : frames) {
+            const View s = view_of(fr);
+            if (!s.f) continue;
+            for (std::size_t i = 0; i < fr.count; ++i)
+                if (s.x[3 * i + 2] >= 0) all.push_back(s.f[i]);
+        }
+        if (!all.empty()) {
+            const std::size_t k = std::min(all.size() - 1, std::size_t(spec.force_quantile * double(all.size() - 1)));
+            std::nth_element(all.begin(), all.begin() + std::ptrdiff_t(k), all.end());
+            fhi = all[k] > 0 ? double(all[k]) : fmax;
+        }
+    }
     const int nf = std::max(1, spec.force_bins);
     R.hist_edges.resize(std::size_t(nf) + 1);
-    for (int k = 0; k <= nf; ++k) R.hist_edges[std::size_t(k)] = fmax * k / nf;
+    for (int k = 0; k <= nf; ++k) R.hist_edges[std::size_t(k)] = fhi * k / nf;
     std::vector<double> hist(std::size_t(nf), 0.0);
     std::vector<float> forces;
     // Radial profile at the cone height: per snapshot, the mean force in each radial bin.
@@ -111,7 +127,7 @@ AnalysisResult analyze_frames(const std::vector<SnapshotFrame>& frames, const An
             b.abs_wr += m * std::abs(wr); b.abs_wz += m * std::abs(wz);
             if (s.f) {
                 forces.push_back(float(force));
-                const int h = fmax > 0 ? std::min(nf - 1, int(force / fmax * nf)) : 0;
+                const int h = fhi > 0 ? std::min(nf - 1, int(force / fhi * nf)) : 0;
                 hist[std::size_t(h)] += 1;
                 if (std::abs(z - spec.z_profile) <= 0.5 * spec.slab) {
                     pf[std::size_t(j)] += force; pn[std::size_t(j)] += 1;
@@ -139,8 +155,9 @@ AnalysisResult analyze_frames(const std::vector<SnapshotFrame>& frames, const An
     double map_ang = 0, map_w = 0;
     for (auto& b : R.map) {
         if (b.volume <= 0) continue;
+        b.occupied = b.samples >= frames.size();
         b.vr /= b.volume; b.vz /= b.volume; b.wr /= b.volume; b.wz /= b.volume; b.abs_wr /= b.volume; b.abs_wz /= b.volume;
-        if (std::hypot(b.vr, b.vz) > spec.min_speed) {
+        if (b.occupied && std::hypot(b.vr, b.vz) > spec.min_speed) {
             map_ang += b.volume * angle_from_down(b.vr, b.vz) * kRad2Deg;
             map_w += b.volume;
         }
@@ -245,15 +262,16 @@ bool write_analysis_csv(const AnalysisResult& r, const AnalysisSpec& spec, const
     };
     std::ostringstream map, ts, hist, prof, js;
     for (auto* o : {&map, &ts, &hist, &prof, &js}) o->precision(8);
-    map << "r0_m,z0_m,r_centre_m,z_centre_m,samples,volume_m3,vr_m_s,vz_m_s,wr_rad_s,wz_rad_s,abs_wr_rad_s,abs_wz_rad_s\n";
+    map << "r0_m,z0_m,r_centre_m,z_centre_m,samples,occupied,volume_m3,vr_m_s,vz_m_s,wr_rad_s,wz_rad_s,abs_wr_rad_s,abs_wz_rad_s\n";
     for (const auto& b : r.map)
-        map << b.r0 << "," << b.z0 << "," << b.r0 + 0.5 * r.bin << "," << b.z0 + 0.5 * r.bin << "," << b.samples << "," << b.volume
+        map << b.r0 << "," << b.z0 << "," << b.r0 + 0.5 * r.bin << "," << b.z0 + 0.5 * r.bin << "," << b.samples << ","
+            << (b.occupied ? 1 : 0) << "," << b.volume
             << "," << b.vr << "," << b.vz << "," << b.wr << "," << b.wz << "," << b.abs_wr << "," << b.abs_wz << "\n";
     ts << "t_since_open_s,discharged_mass_kg,particles,vr_m_s,abs_vr_m_s,wr_rad_s,abs_wr_rad_s,wz_rad_s,abs_wz_rad_s,angle_deg,mean_force_N\n";
     for (const auto& t : r.series)
         ts << t.t << "," << t.discharged_mass << "," << t.particles << "," << t.vr << "," << t.abs_vr << "," << t.wr << ","
            << t.abs_wr << "," << t.wz << "," << t.abs_wz << "," << t.angle_deg << "," << t.force << "\n";
-    hist << "force_lo_N,force_hi_N,fraction\n";
+    hist << "force_lo_N,force_hi_N,fraction\n";  // the last bin also holds the forces above its upper edge
     for (std::size_t k = 0; k < r.hist_fraction.size(); ++k)
         hist << r.hist_edges[k] << "," << r.hist_edges[k + 1] << "," << r.hist_fraction[k] << "\n";
     prof << "r_centre_m,mean_force_N,std_over_snapshots_N\n";

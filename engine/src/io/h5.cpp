@@ -460,6 +460,7 @@ bool write_xdmf(const fs::path& path, const std::string& h5_name, const std::vec
       << "  <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
     for (const auto& s : snaps) {
         const std::size_t n = s.count;
+        if (n == 0) continue;  // an empty hopper: ParaView's Xdmf2 reader fails on empty datasets
         o << "   <Grid Name=\"snapshot_" << s.index << "\" GridType=\"Uniform\">\n"
           << "    <Time Value=\"" << s.time << "\"/>\n"
           << "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << n << "\" NodesPerElement=\"1\"/>\n";

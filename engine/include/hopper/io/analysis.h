@@ -25,7 +25,8 @@ struct AnalysisSpec {
     double z_profile = 0;        ///< height of the force profile (unit: m); 0: the run's cone height (0.052 m for the seed)
     double slab = 0.01;          ///< thickness of the slab around z_profile (unit: m)
     double mass_fraction = 0.5;  ///< the window ends when this fraction of the discharged mass has left
-    int force_bins = 40;         ///< histogram bins of the force magnitudes
+    int force_bins = 40;         ///< histogram bins of the force magnitudes, up to force_quantile
+    double force_quantile = 0.995;  ///< upper end of the histogram; the last bin also holds the larger forces
     double min_speed = 1e-3;     ///< particles slower than this carry no direction (unit: m/s)
 };
 
@@ -36,6 +37,9 @@ struct MapBin {
     double vr = 0, vz = 0;       ///< mass-weighted mean velocity components (unit: m/s)
     double wr = 0, wz = 0;       ///< mass-weighted mean angular velocity components (unit: rad/s)
     double abs_wr = 0, abs_wz = 0;
+    /// At least one particle per snapshot on average: part of the bed, not a few splashed
+    /// particles above it. Only occupied bins enter angle_map_deg and the plot.
+    bool occupied = false;
 };
 
 struct TimeRow {
@@ -62,7 +66,7 @@ struct AnalysisResult {
     std::vector<TimeRow> series;
     double vr = 0, abs_vr = 0, abs_wr = 0, abs_wz = 0;  ///< over the window (mass-weighted)
     // forces
-    std::vector<double> hist_edges;     ///< force_bins + 1 (unit: N)
+    std::vector<double> hist_edges;     ///< force_bins + 1, up to the force_quantile (unit: N)
     std::vector<double> hist_fraction;  ///< of the particle-snapshots
     double force_mean = 0, force_median = 0, force_p90 = 0, force_max = 0;  ///< (unit: N)
     std::vector<double> profile_r;      ///< radial bin centres at z_profile (unit: m)

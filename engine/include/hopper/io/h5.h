@@ -101,7 +101,8 @@ private:
 };
 
 /// Writes the XDMF 3 sidecar: a temporal collection of the snapshots as Polyvertex point sets,
-/// each field an attribute read from the run file (named relative to the sidecar). Atomic.
+/// each field an attribute read from the run file (named relative to the sidecar). Snapshots
+/// of no particles are left out (ParaView's Xdmf2 reader fails on empty datasets). Atomic.
 bool write_xdmf(const fs::path& path, const std::string& h5_name, const std::vector<SnapshotInfo>& snaps,
                 std::string& err);
 
