@@ -131,10 +131,11 @@ int analyze_run_dir(const AnalyzeOptions& opt, const hopper::Scene::Analysis& st
     if (!opt.quiet)
         std::fprintf(stderr,
                      "analysis of %zu snapshots (t = %.3f .. %.3f s after opening, %.3f of %.3f kg out): velocity angle from "
-                     "down %.2f deg (binned %.2f deg), |v_r| %.4f m/s, |w_r| %.3f rad/s, |w_z| %.3f rad/s, collision force mean "
-                     "%.4f N, profile fluctuation %.4f N at z = %.4f m; wrote %s\n",
+                     "down %.2f deg (binned %.2f deg), |v_r| %.4f m/s, |w_r| %.3f rad/s, |w_z| %.3f rad/s (by number: %.4f m/s, %.3f, "
+                     "%.3f rad/s), collision force mean %.4f N, profile fluctuation %.4f N at z = %.4f m; wrote %s\n",
                      r.snapshots, r.t_start, r.t_end, r.mass_end, r.mass_total, r.angle_particles_deg, r.angle_map_deg, r.abs_vr,
-                     r.abs_wr, r.abs_wz, r.force_mean, r.profile_fluctuation, used.z_profile, out.c_str());
+                     r.abs_wr, r.abs_wz, r.n_abs_vr, r.n_abs_wr, r.n_abs_wz, r.force_mean, r.profile_fluctuation, used.z_profile,
+                     out.c_str());
     return 0;
 }
 

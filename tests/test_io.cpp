@@ -495,6 +495,8 @@ TEST(Analysis, SolidBodyRotationPlusDownwardFlow) {
     EXPECT_NEAR(r.vr, 0.0, 1e-6);
     EXPECT_NEAR(r.abs_wr, a, 1e-5);
     EXPECT_NEAR(r.abs_wz, -b, 1e-5);
+    EXPECT_NEAR(r.n_abs_wr, a, 1e-5);  // by number: the same here (equal sizes)
+    EXPECT_NEAR(r.n_abs_vr, 0.0, 1e-6);
     ASSERT_EQ(r.series.size(), 2u);
     EXPECT_NEAR(r.series[0].abs_wz, -b, 1e-5);
     // The force profile: c0 + c1 r averaged over each radial bin, its fluctuation the standard

@@ -88,7 +88,7 @@ AnalysisResult analyze_frames(const std::vector<SnapshotFrame>& frames, const An
     const int npr = R.nr;
     std::vector<std::vector<double>> prof(static_cast<std::size_t>(npr));  // per bin: the snapshot means
     std::vector<double> slab_means;
-    double tot_w = 0, tot_vr = 0, tot_abs_vr = 0, tot_abs_wr = 0, tot_abs_wz = 0, tot_ang = 0, tot_ang_w = 0;
+    double tot_n = 0, tot_w = 0, tot_vr = 0, tot_abs_vr = 0, tot_abs_wr = 0, tot_abs_wz = 0, tot_ang = 0, tot_ang_w = 0;
     for (const auto& fr : frames) {
         const View s = view_of(fr);
         TimeRow row;
@@ -110,6 +110,7 @@ AnalysisResult analyze_frames(const std::vector<SnapshotFrame>& frames, const An
             const double m = kPi / 6.0 * d * d * d;
             const double force = s.f ? double(s.f[i]) : 0.0;
             ++row.particles;
+            row.n_abs_vr += std::abs(vr); row.n_abs_wr += std::abs(wr); row.n_abs_wz += std::abs(wz);
             W += m;
             row.vr += m * vr; row.abs_vr += m * std::abs(vr);
             row.wr += m * wr; row.abs_wr += m * std::abs(wr);
@@ -136,6 +137,12 @@ AnalysisResult analyze_frames(const std::vector<SnapshotFrame>& frames, const An
             }
         }
         tot_w += W;
+        tot_n += double(row.particles);
+        R.n_abs_vr += row.n_abs_vr; R.n_abs_wr += row.n_abs_wr; R.n_abs_wz += row.n_abs_wz;
+        if (row.particles) {
+            const double n = double(row.particles);
+            row.n_abs_vr /= n; row.n_abs_wr /= n; row.n_abs_wz /= n;
+        }
         tot_vr += row.vr; tot_abs_vr += row.abs_vr; tot_abs_wr += row.abs_wr; tot_abs_wz += row.abs_wz;
         tot_ang += row.angle_deg; tot_ang_w += Wa;
         if (W > 0) {
@@ -151,6 +158,7 @@ AnalysisResult analyze_frames(const std::vector<SnapshotFrame>& frames, const An
     if (tot_w > 0) {
         R.vr = tot_vr / tot_w; R.abs_vr = tot_abs_vr / tot_w; R.abs_wr = tot_abs_wr / tot_w; R.abs_wz = tot_abs_wz / tot_w;
     }
+    if (tot_n > 0) { R.n_abs_vr /= tot_n; R.n_abs_wr /= tot_n; R.n_abs_wz /= tot_n; }
     R.angle_particles_deg = tot_ang_w > 0 ? tot_ang / tot_ang_w : 0.0;
     double map_ang = 0, map_w = 0;
     for (auto& b : R.map) {
@@ -267,10 +275,12 @@ bool write_analysis_csv(const AnalysisResult& r, const AnalysisSpec& spec, const
         map << b.r0 << "," << b.z0 << "," << b.r0 + 0.5 * r.bin << "," << b.z0 + 0.5 * r.bin << "," << b.samples << ","
             << (b.occupied ? 1 : 0) << "," << b.volume
             << "," << b.vr << "," << b.vz << "," << b.wr << "," << b.wz << "," << b.abs_wr << "," << b.abs_wz << "\n";
-    ts << "t_since_open_s,discharged_mass_kg,particles,vr_m_s,abs_vr_m_s,wr_rad_s,abs_wr_rad_s,wz_rad_s,abs_wz_rad_s,angle_deg,mean_force_N\n";
+    ts << "t_since_open_s,discharged_mass_kg,particles,vr_m_s,abs_vr_m_s,wr_rad_s,abs_wr_rad_s,wz_rad_s,abs_wz_rad_s,angle_deg,"
+          "mean_force_N,number_abs_vr_m_s,number_abs_wr_rad_s,number_abs_wz_rad_s\n";
     for (const auto& t : r.series)
         ts << t.t << "," << t.discharged_mass << "," << t.particles << "," << t.vr << "," << t.abs_vr << "," << t.wr << ","
-           << t.abs_wr << "," << t.wz << "," << t.abs_wz << "," << t.angle_deg << "," << t.force << "\n";
+           << t.abs_wr << "," << t.wz << "," << t.abs_wz << "," << t.angle_deg << "," << t.force << "," << t.n_abs_vr << ","
+           << t.n_abs_wr << "," << t.n_abs_wz << "\n";
     hist << "force_lo_N,force_hi_N,fraction\n";  // the last bin also holds the forces above its upper edge
     for (std::size_t k = 0; k < r.hist_fraction.size(); ++k)
         hist << r.hist_edges[k] << "," << r.hist_edges[k + 1] << "," << r.hist_fraction[k] << "\n";
@@ -283,7 +293,9 @@ bool write_analysis_csv(const AnalysisResult& r, const AnalysisSpec& spec, const
        << "  \"bin_m\": " << r.bin << ",\n  \"angle_particles_deg\": " << r.angle_particles_deg << ",\n"
        << "  \"angle_map_deg\": " << r.angle_map_deg << ",\n  \"mean_vr_m_s\": " << r.vr << ",\n"
        << "  \"mean_abs_vr_m_s\": " << r.abs_vr << ",\n  \"mean_abs_wr_rad_s\": " << r.abs_wr << ",\n"
-       << "  \"mean_abs_wz_rad_s\": " << r.abs_wz << ",\n  \"force_mean_N\": " << r.force_mean << ",\n"
+       << "  \"mean_abs_wz_rad_s\": " << r.abs_wz << ",\n  \"number_mean_abs_vr_m_s\": " << r.n_abs_vr << ",\n"
+       << "  \"number_mean_abs_wr_rad_s\": " << r.n_abs_wr << ",\n  \"number_mean_abs_wz_rad_s\": " << r.n_abs_wz << ",\n"
+       << "  \"force_mean_N\": " << r.force_mean << ",\n"
        << "  \"force_median_N\": " << r.force_median << ",\n  \"force_p90_N\": " << r.force_p90 << ",\n"
        << "  \"force_max_N\": " << r.force_max << ",\n  \"z_profile_m\": " << spec.z_profile << ",\n"
        << "  \"slab_m\": " << spec.slab << ",\n  \"profile_fluctuation_N\": " << r.profile_fluctuation << ",\n"

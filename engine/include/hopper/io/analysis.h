@@ -50,6 +50,7 @@ struct TimeRow {
     double wr = 0, abs_wr = 0;   ///< radial angular velocity component (unit: rad/s)
     double wz = 0, abs_wz = 0;   ///< vertical angular velocity component (unit: rad/s)
     double angle_deg = 0;        ///< mass-weighted mean angle of the velocity from the downward vertical
+    double n_abs_vr = 0, n_abs_wr = 0, n_abs_wz = 0;  ///< the same magnitudes as plain means over the particles (by number)
     double force = 0;            ///< mean collision force (unit: N)
 };
 
@@ -65,6 +66,7 @@ struct AnalysisResult {
     double angle_map_deg = 0;           ///< mass-weighted mean angle of the binned (v_r, v_z) vectors
     std::vector<TimeRow> series;
     double vr = 0, abs_vr = 0, abs_wr = 0, abs_wz = 0;  ///< over the window (mass-weighted)
+    double n_abs_vr = 0, n_abs_wr = 0, n_abs_wz = 0;    ///< over the window, by number (small particles count as much as large)
     // forces
     std::vector<double> hist_edges;     ///< force_bins + 1, up to the force_quantile (unit: N)
     std::vector<double> hist_fraction;  ///< of the particle-snapshots
