@@ -186,6 +186,19 @@ int run_scene(const RunOptions& opt_in) {
     const hopper::TimeStepInfo& dtinfo = setup.dt;
     hopper::Simulation* sim = &setup.sim();
     fs::path out = opt.out.empty() ? fs::path("runs") / scene.name : fs::path(opt.out);
+    if (opt.resume.empty() && fs::exists(out / "checkpoint.h5")) {
+        // A new run would overwrite an interrupted one: refuse (bad input loses no data).
+        hopper::Archive old;
+        std::string e2;
+        std::uint64_t finished = 1;
+        if (hopper::io::read_checkpoint(out / "checkpoint.h5", old, e2)) old.get_scalar("run/finished", finished);
+        if (!finished) {
+            std::cerr << "error: --out " << out.string() << " holds an interrupted run (its checkpoint.h5 is not finished); a new run "
+                      << "would overwrite it. Fix: continue it with hopperdem run --resume " << out.string()
+                      << ", or choose another --out, or delete the directory\n";
+            return 2;
+        }
+    }
     std::error_code ec;
     fs::create_directories(out, ec);
     if (ec) {

@@ -268,8 +268,11 @@ TEST(Io, SigintWritesCheckpointAndResumeMatchesUninterrupted) {
     hopper::Archive ar;
     std::string err;
     ASSERT_TRUE(hopper::io::read_checkpoint(part / "checkpoint.h5", ar, err)) << err;
-    // Resume: the same bits at the end.
+    // A new run into the directory of the interrupted one is refused (it would overwrite it).
     std::string out;
+    EXPECT_EQ(run_cli("run " + kCiSmall + " --out " + part.string() + " --quiet", &out), 2);
+    EXPECT_NE(out.find("holds an interrupted run"), std::string::npos) << out;
+    // Resume: the same bits at the end.
     ASSERT_EQ(run_cli("run --resume " + part.string() + " --threads 2 --quiet", &out), 0) << out;
     const std::string resumed = slurp(part / "summary.json");
     EXPECT_EQ(json_string(resumed, "status"), "completed");
