@@ -521,7 +521,7 @@ int run_scene(const RunOptions& opt_in) {
         j["output"]["total_bytes"] = directory_bytes(out) - bytes_of(out / "summary.json");
         ok = write_atomic(out / "summary.json", j.dump(2) + "\n", err);
         if (ok && !opt.quiet)
-            std::fprintf(stderr, "output: %s in %s (run.h5 %s, %zu snapshots, VTK %s, checkpoint %s); the engine spent %.3f s copying, "
+            std::fprintf(stdout, "output: %s in %s (run.h5 %s, %zu snapshots, VTK %s, checkpoint %s); the engine spent %.3f s copying, "
                          "the writer %.2f s writing\n", human_bytes(j["output"]["total_bytes"].get<std::uintmax_t>()).c_str(), out.c_str(),
                          human_bytes(bytes_of(out / "run.h5")).c_str(), output.snapshots_written(), human_bytes(vtk_bytes).c_str(),
                          human_bytes(bytes_of(out / "checkpoint.h5")).c_str(), output.copy_seconds, output.writer_seconds);

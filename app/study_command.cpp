@@ -38,7 +38,9 @@ std::string self_exe() {
 }
 
 Outcome run_rung(const std::string& scene, const Rung& r, const fs::path& dir, int threads) {
-    std::string cmd = "'" + self_exe() + "' run '" + scene + "' --quiet --out '" + dir.string() + "'";
+    // The study times the engine: no snapshots, VTK or analysis (checkpoints only at the end).
+    std::string cmd = "'" + self_exe() + "' run '" + scene + "' --quiet --out '" + dir.string() +
+                      "' --set output.snapshots=false --set output.analyze=false --set output.checkpoint_every=0";
     if (threads > 0) cmd += " --threads " + std::to_string(threads);
     for (const auto& s : r.sets) cmd += " --set '" + s + "'";
     cmd += " > '" + (dir.string() + ".log") + "' 2>&1";

@@ -431,6 +431,9 @@ TEST(Io, VtkAndXdmfReadBack) {
         EXPECT_EQ(WEXITSTATUS(rc), 0) << pyout;
     }
     EXPECT_EQ(std::stoul(pyout.empty() ? "0" : pyout), rd.snapshots().size()) << pyout;
+    // analyze: bad input exits 2 with the fix named.
+    EXPECT_EQ(run_cli("analyze /no/such/run", &out), 2);
+    EXPECT_NE(out.find("no run file"), std::string::npos) << out;
     // Output sizes are reported.
     const std::string summary = slurp(dir / "summary.json");
     EXPECT_NE(summary.find("\"run_h5_bytes\""), std::string::npos);
