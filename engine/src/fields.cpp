@@ -1,6 +1,7 @@
 #include "hopper/fields.h"
 
 #include <array>
+#include <type_traits>
 
 namespace hopper {
 
@@ -20,19 +21,23 @@ void diameter_of(const Particles& p, std::size_t i, double* out) { out[0] = 2 * 
 void id_of(const Particles& p, std::size_t i, double* out) { out[0] = double(p.id[i]); }
 void material_of(const Particles& p, std::size_t i, double* out) { out[0] = double(p.material[i]); }
 
+/// A state field stored in its own array of Particles (Vec3 or double).
+template <class T>
+ParticleField stored(std::string_view name, std::string_view unit, bool snap, std::string_view help,
+                     std::vector<T> Particles::*m, void (*ex)(const Particles&, std::size_t, double*)) {
+    ParticleField f;
+    f.name = name; f.unit = unit; f.snapshot = snap; f.state = true; f.help = help; f.extract = ex;
+    if constexpr (std::is_same_v<T, Vec3>) { f.components = 3; f.store = FieldStore::vec3; f.vec3 = m; }
+    else { f.components = 1; f.store = FieldStore::real; f.real = m; }
+    return f;
+}
 ParticleField vec3_field(std::string_view name, std::string_view unit, bool snap, std::string_view help,
                          std::vector<Vec3> Particles::*m, void (*ex)(const Particles&, std::size_t, double*)) {
-    ParticleField f;
-    f.name = name; f.unit = unit; f.components = 3; f.store = FieldStore::vec3;
-    f.snapshot = snap; f.state = true; f.help = help; f.extract = ex; f.vec3 = m;
-    return f;
+    return stored(name, unit, snap, help, m, ex);
 }
 ParticleField real_field(std::string_view name, std::string_view unit, bool snap, std::string_view help,
                          std::vector<double> Particles::*m, void (*ex)(const Particles&, std::size_t, double*)) {
-    ParticleField f;
-    f.name = name; f.unit = unit; f.components = 1; f.store = FieldStore::real;
-    f.snapshot = snap; f.state = true; f.help = help; f.extract = ex; f.real = m;
-    return f;
+    return stored(name, unit, snap, help, m, ex);
 }
 
 std::vector<ParticleField> make_fields() {
