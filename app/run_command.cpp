@@ -399,8 +399,8 @@ int run_scene(const RunOptions& opt_in) {
             std::fprintf(stderr, "%s at step %llu (t = %.4f s): checkpoint written to %s; continue with hopperdem run --resume %s\n",
                          interrupted == SIGINT ? "interrupted (SIGINT)" : "terminated (SIGTERM)", (unsigned long long)sim->steps(),
                          sim->time(), (out / "checkpoint.h5").c_str(), out.c_str());
-    } else if (finished_run) {
-        checkpoint(true);  // marks the run as finished: --resume refuses it
+    } else if (finished_run || status != hopper::StepStatus::ok) {
+        checkpoint(true);  // marks the run as finished (or stopped by a guard): --resume refuses it, a new run may reuse --out
     }
     if (hop && !opt.quiet && hop->log().size() > log_shown) std::fprintf(stderr, "%s", hop->log().substr(log_shown).c_str());
 
