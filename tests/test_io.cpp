@@ -205,13 +205,23 @@ TEST(Io, ResumedRunMatchesUninterruptedBitForBit) {
     for (const auto& h : sa.pair_list().hist) hist_nonzero += h.squaredNorm() > 0;
     EXPECT_GT(hist_nonzero, 100u) << "tangential history present at the checkpoint";
     const std::size_t rebuilds_at_k1 = sa.profile().rebuilds;
-    while (a.hopper->phase() == hopper::HopperRun::Phase::filling) ASSERT_EQ(a.hopper->advance(), hopper::StepStatus::ok);
+    // The steps at which the neighbour lists are rebuilt: the same schedule after a resume (the
+    // positions at the last build are part of the checkpoint).
+    auto advance = [](hopper::RunSetup& r, std::vector<std::uint64_t>& rebuild_steps) {
+        const std::size_t before = r.sim().profile().rebuilds;
+        const auto st = r.hopper->advance();
+        if (r.sim().profile().rebuilds != before) rebuild_steps.push_back(r.sim().steps());
+        return st;
+    };
+    std::vector<std::uint64_t> sched_a, sched_b, sched_c;
+    while (a.hopper->phase() == hopper::HopperRun::Phase::filling) ASSERT_EQ(advance(a, sched_a), hopper::StepStatus::ok);
     const std::uint64_t k2 = sa.steps() + 500;
-    while (sa.steps() < k2) ASSERT_EQ(a.hopper->advance(), hopper::StepStatus::ok);
+    while (sa.steps() < k2) ASSERT_EQ(advance(a, sched_a), hopper::StepStatus::ok);
     hopper::Archive at_k2;
     a.hopper->save(at_k2);
+    const std::size_t sched_a_k2 = sched_a.size();
     const std::uint64_t end = k2 + 9000;  // about 0.16 s: the first particles fall 5 cm below the outlet and are removed
-    while (sa.steps() < end) ASSERT_EQ(a.hopper->advance(), hopper::StepStatus::ok);
+    while (sa.steps() < end) ASSERT_EQ(advance(a, sched_a), hopper::StepStatus::ok);
     ASSERT_EQ(a.hopper->phase(), hopper::HopperRun::Phase::discharging);
     EXPECT_GT(sa.profile().rebuilds, rebuilds_at_k1 + 10) << "the continuation crosses neighbour rebuilds";
     EXPECT_GT(a.hopper->results().count_discharged, 0u) << "particles have left (removal and list compaction)";
@@ -222,7 +232,8 @@ TEST(Io, ResumedRunMatchesUninterruptedBitForBit) {
     ASSERT_TRUE(hopper::io::read_checkpoint(dir / "fill.h5", ar, err)) << err;
     ASSERT_EQ(b.hopper->load(ar), "");
     EXPECT_EQ(b.sim().steps(), k1);
-    while (b.sim().steps() < end) ASSERT_EQ(b.hopper->advance(), hopper::StepStatus::ok);
+    while (b.sim().steps() < end) ASSERT_EQ(advance(b, sched_b), hopper::StepStatus::ok);
+    EXPECT_EQ(sched_b, sched_a);
     EXPECT_EQ(b.sim().state_hash(), sa.state_hash());
     EXPECT_EQ(b.sim().particles().size(), sa.particles().size());
     EXPECT_EQ(b.sim().particles().id, sa.particles().id);
@@ -236,7 +247,8 @@ TEST(Io, ResumedRunMatchesUninterruptedBitForBit) {
     // C: from the checkpoint in the discharge (in memory).
     auto c = make();
     ASSERT_EQ(c.hopper->load(at_k2), "");
-    while (c.sim().steps() < end) ASSERT_EQ(c.hopper->advance(), hopper::StepStatus::ok);
+    while (c.sim().steps() < end) ASSERT_EQ(advance(c, sched_c), hopper::StepStatus::ok);
+    EXPECT_EQ(sched_c, std::vector<std::uint64_t>(sched_a.begin() + std::ptrdiff_t(sched_a_k2), sched_a.end()));
     EXPECT_EQ(c.sim().state_hash(), sa.state_hash());
 
     // A checkpoint of another scene is refused.
@@ -298,6 +310,25 @@ TEST(Io, SigintWritesCheckpointAndResumeMatchesUninterrupted) {
     fs::remove_all(full);
     fs::remove_all(part);
     fs::remove_all(empty);
+}
+
+TEST(Io, SigtermWritesCheckpointAndExitsZero) {
+    const fs::path dir = fresh_dir("term");
+    const pid_t pid = spawn({"run", kCiSmall, "--out", dir.string(), "--set", "output.checkpoint_every=0", "--threads", "2",
+                             "--quiet"},
+                            dir / "log.txt");
+    ASSERT_TRUE(wait_for([&] { return fs::exists(dir / "vtk" / "particles_000001.vtp"); }, 120)) << slurp(dir / "log.txt");
+    EXPECT_FALSE(fs::exists(dir / "checkpoint.h5")) << "no periodic checkpoints with checkpoint_every = 0";
+    ::kill(pid, SIGTERM);
+    EXPECT_EQ(wait_exit(pid), 0) << slurp(dir / "log.txt");
+    hopper::Archive ar;
+    std::string err;
+    EXPECT_TRUE(hopper::io::read_checkpoint(dir / "checkpoint.h5", ar, err)) << err;
+    std::uint64_t finished = 1;
+    EXPECT_TRUE(ar.get_scalar("run/finished", finished));
+    EXPECT_EQ(finished, 0u);
+    EXPECT_EQ(json_string(slurp(dir / "summary.json"), "status"), "interrupted");
+    fs::remove_all(dir);
 }
 
 TEST(Io, SigkillWhileWritingLeavesReadableCheckpoint) {
