@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 namespace hopper::io {
@@ -33,17 +34,23 @@ double angle_from_down(double horizontal, double vertical) { return std::atan2(s
 
 }  // namespace
 
-AnalysisResult analyze_frames(const std::vector<SnapshotFrame>& frames, const AnalysisSpec& spec, double mass_total) {
+AnalysisResult analyze_frames(const std::vector<SnapshotFrame>& all_frames, const AnalysisSpec& spec, double mass_total) {
+    // Frames without the fields the measurements need are left out.
+    std::vector<std::reference_wrapper<const SnapshotFrame>> frames;
+    for (const auto& fr : all_frames) {
+        const View s = view_of(fr);
+        if (s.x && s.v && s.d) frames.push_back(std::cref(fr));
+    }
     AnalysisResult R;
     R.snapshots = frames.size();
     R.mass_total = mass_total;
     R.bin = spec.bin;
     if (frames.empty()) return R;
-    R.t_start = frames.front().time_since_open;
-    R.t_end = frames.back().time_since_open;
-    R.mass_end = frames.back().discharged_mass;
+    R.t_start = frames.front().get().time_since_open;
+    R.t_end = frames.back().get().time_since_open;
+    R.mass_end = frames.back().get().discharged_mass;
     double rmax = 0, zmax = 0, fmax = 0;
-    for (const auto& fr : frames) {
+    for (const SnapshotFrame& fr : frames) {
         const View s = view_of(fr);
         for (std::size_t i = 0; i < fr.count; ++i) {
             const double z = s.x[3 * i + 2];
@@ -67,7 +74,7 @@ AnalysisResult analyze_frames(const std::vector<SnapshotFrame>& frames, const An
     double fhi = fmax;
     {
         std::vector<float> all;
-        for (const auto& fr : frames) {
+        for (const SnapshotFrame& fr : frames) {
             const View s = view_of(fr);
             if (!s.f) continue;
             for (std::size_t i = 0; i < fr.count; ++i)
@@ -89,7 +96,7 @@ AnalysisResult analyze_frames(const std::vector<SnapshotFrame>& frames, const An
     std::vector<std::vector<double>> prof(static_cast<std::size_t>(npr));  // per bin: the snapshot means
     std::vector<double> slab_means;
     double tot_n = 0, tot_w = 0, tot_vr = 0, tot_abs_vr = 0, tot_abs_wr = 0, tot_abs_wz = 0, tot_ang = 0, tot_ang_w = 0;
-    for (const auto& fr : frames) {
+    for (const SnapshotFrame& fr : frames) {
         const View s = view_of(fr);
         TimeRow row;
         row.t = fr.time_since_open;
