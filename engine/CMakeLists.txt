@@ -6,6 +6,7 @@ set(HOPPER_ENGINE_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/src/thread_pool.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/psd.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/hopper.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/fields.cpp
   CACHE INTERNAL "")
 add_library(engine ${HOPPER_ENGINE_SOURCES})
 target_include_directories(engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
@@ -20,3 +21,15 @@ set(HOPPER_SCENE_SOURCES
 add_library(engine_scene ${HOPPER_SCENE_SOURCES})
 target_include_directories(engine_scene PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(engine_scene PUBLIC engine PRIVATE tomlplusplus::tomlplusplus)
+
+# Output: the HDF5 run file, XDMF, checkpoints (HDF5 C API) and VTK XML files for ParaView.
+# Apart from `engine`, which stays Eigen-only; linked by the command line and the tests.
+# (HDF5 and VTK are found in the top-level CMakeLists.txt: the tests use VTK's readers too.)
+add_library(engine_io
+  src/io/frame.cpp
+  src/io/h5.cpp
+  src/io/vtk.cpp
+  src/io/analysis.cpp
+)
+target_include_directories(engine_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(engine_io PUBLIC engine PRIVATE HDF5::HDF5 VTK::CommonCore VTK::CommonDataModel VTK::IOXML)
