@@ -143,6 +143,11 @@ bool EngineThread::refill() {
     recorded_done_ = false;
     failed_.clear();
     pending_.clear();
+    {
+        std::ostringstream o;
+        o << "refilled: " << fill_label() << ", " << setup_->sim().particles().size() << " particles placed, dt " << setup_->dt.dt << " s";
+        note(o.str());
+    }
     if (!setup_->dt.note.empty()) note(setup_->dt.note);
     reset_pacing();
     rate_wall0_ = now_s();

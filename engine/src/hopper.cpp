@@ -459,6 +459,7 @@ void HopperRun::save(Archive& ar) const {
     ar.put("hopper/series/count", c);
     ar.put("hopper/series/remaining", rem);
     ar.put_text("hopper/log", log_);
+    ar.put("hopper/outlet_closed", std::vector<double>{closed_ ? 1.0 : 0.0, closed_for_, closed_at_});  // the GUI's close
 }
 
 std::string HopperRun::load(const Archive& ar) {
@@ -491,6 +492,12 @@ std::string HopperRun::load(const Archive& ar) {
     series_.clear();
     for (std::size_t i = 0; i < t.size(); ++i) series_.push_back({t[i], m[i], std::size_t(c[i]), std::size_t(rem[i]), k[i]});
     log_ = log;
+    std::vector<double> closed;
+    if (ar.get("hopper/outlet_closed", closed) && closed.size() == 3) {
+        closed_ = closed[0] != 0;
+        closed_for_ = closed[1];
+        closed_at_ = closed[2];
+    }
     report_ = StepReport{};
     return "";
 }
