@@ -304,8 +304,12 @@ TEST(GuiXvfb, ScriptedRunShowsParticlesAndPlots) {
     const auto dir = fs::temp_directory_path() / "hopperdem_gui_smoke";
     fs::remove_all(dir);
     fs::create_directories(dir);
-    const auto shot = dir / "shot.png", layout = dir / "layout.json", script = dir / "script.txt";
-    std::ofstream(script) << "now speed max\nsettled open\nopened+0.15 screenshot " << shot.string() << "\nnow quit\n";
+    const auto shot = dir / "shot.png", layout = dir / "layout.json", script = dir / "script.txt", movie = dir / "gui.mp4";
+    const bool ffmpeg = std::system("command -v ffmpeg > /dev/null 2>&1") == 0;
+    std::ofstream(script) << "now speed max\n"
+                          << (ffmpeg ? "now record " + movie.string() + "\n" : "") << "settled open\nopened+0.15 screenshot "
+                          << shot.string() << "\n"
+                          << (ffmpeg ? "now stop-record\n" : "") << "now quit\n";
     std::string out;
     const int rc = hoptest::run_hopperdem("gui " + kCiSmall + " --script " + script.string() + " --layout-out " + layout.string() +
                                               " --size 1280x720 --threads 1",
@@ -350,4 +354,10 @@ TEST(GuiXvfb, ScriptedRunShowsParticlesAndPlots) {
         }
     EXPECT_GT(curve, 150u) << "no discharge curve in the plot panel";
     EXPECT_NE(out.find("frames drawn"), std::string::npos);
+    if (ffmpeg) {  // the movie of every frame drawn while recording, with the writer of `hopperdem render`
+        const std::string probe = hoptest::capture("ffprobe -v error -select_streams v:0 -count_frames -show_entries "
+                                                   "stream=nb_read_frames,width,height -of csv=p=0 " + movie.string());
+        EXPECT_EQ(probe.rfind("1280,720,", 0), 0u) << probe;
+        EXPECT_GT(std::atoi(probe.c_str() + 9), 2) << probe;
+    }
 }
