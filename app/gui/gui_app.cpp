@@ -504,8 +504,19 @@ void GuiApp::controls_panel(const EngineFrame& fr) {
     // --- the fill ---
     if (in.hopper && ImGui::CollapsingHeader("Particles and hopper (refill)", ImGuiTreeNodeFlags_DefaultOpen))
         for (const auto& d : kPsdControls) param_widget(d, in);
-    if (ImGui::CollapsingHeader("Contacts (live)", ImGuiTreeNodeFlags_DefaultOpen))
+    if (ImGui::CollapsingHeader("Contacts (live)", ImGuiTreeNodeFlags_DefaultOpen)) {
         for (const auto& d : kContactControls) param_widget(d, in);
+        // Gravity (simulation.gravity, a vector): its downward magnitude, live.
+        double g = -ui_scene_.model.gravity.z();
+        const double g_lo = 0.0, g_hi = 30.0;
+        ImGui::SetNextItemWidth(150 * s_);
+        ImGui::SliderScalar("gravity (m/s^2, down)", ImGuiDataType_Double, &g, &g_lo, &g_hi, "%.2f");
+        if (ImGui::IsItemDeactivatedAfterEdit()) {
+            const auto& gv = ui_scene_.model.gravity;
+            commit("simulation.gravity", "[" + fmt("%.9g", gv.x()) + ", " + fmt("%.9g", gv.y()) + ", " + fmt("%.9g", -g) + "]");
+        }
+        if (ImGui::IsItemHovered()) ImGui::SetTooltip("simulation.gravity (m/s^2): applies live, between two steps");
+    }
 
     // --- time step ---
     if (ImGui::CollapsingHeader("Time step", ImGuiTreeNodeFlags_DefaultOpen)) {
