@@ -249,6 +249,18 @@ void EngineThread::apply(std::uint64_t seq, const Command& c) {
     applied_.push_back(rec);
 }
 
+bool EngineThread::waiting_for_outlet() const {
+    const hopper::HopperRun* hop = setup_ ? setup_->hopper.get() : nullptr;
+    return hop && hop->bed_settled() && !hop->outlet_open() && hop->phase() != hopper::HopperRun::Phase::done;
+}
+
+bool EngineThread::run_done() const {
+    if (!setup_) return false;
+    if (const hopper::HopperRun* hop = setup_->hopper.get()) return hop->phase() == hopper::HopperRun::Phase::done;
+    const hopper::Simulation& s = setup_->sim();
+    return scene_.end_time_set && s.time() >= scene_.end_time - 0.5 * s.model().dt;
+}
+
 void EngineThread::publish(bool force) {
     const double t = now_s();
     if (!force && t - last_publish_ < opt_.publish_interval) return;
@@ -293,9 +305,7 @@ void EngineThread::publish(bool force) {
         std::lock_guard lk(log_m_);
         in.finished_runs = finished_.size();
     }
-    const bool waiting_open = hop && hop->bed_settled() && !hop->outlet_open() && hop->phase() != hopper::HopperRun::Phase::done;
-    const bool done = (hop && hop->phase() == hopper::HopperRun::Phase::done) ||
-                      (!hop && s && scene_.end_time_set && s->time() >= scene_.end_time);
+    const bool waiting_open = waiting_for_outlet(), done = run_done();
     in.running = running_ && failed_.empty() && !waiting_open && !done;
     if (!failed_.empty()) in.state = "stopped: " + failed_;
     else if (done) in.state = "done";
@@ -328,9 +338,7 @@ void EngineThread::loop() {
         if (hop && auto_open_ && hop->bed_settled() && !hop->outlet_open() && hop->phase() != hopper::HopperRun::Phase::done &&
             hop->time_since_open() == 0)
             hop->open_outlet();
-        const bool waiting_open = hop && hop->bed_settled() && !hop->outlet_open();
-        const bool done = (hop && hop->phase() == hopper::HopperRun::Phase::done) ||
-                          (!hop && s && scene_.end_time_set && s->time() >= scene_.end_time - 0.5 * s->model().dt);
+        const bool waiting_open = waiting_for_outlet(), done = run_done();
         if (hop && done && !recorded_done_) {
             RunRecord r;
             r.run_id = run_id_;

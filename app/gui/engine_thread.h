@@ -198,6 +198,10 @@ private:
     std::string fill_label() const;
     void note(const std::string& msg, bool error = false);
     void reset_pacing();
+    /// The fill has settled and waits for the Open command (the engine does not step).
+    bool waiting_for_outlet() const;
+    /// The discharge has ended (hopper) or end_time is reached (plain scenes).
+    bool run_done() const;
 
     EngineOptions opt_;
     hopper::Scene initial_;

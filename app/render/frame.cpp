@@ -174,10 +174,17 @@ void FrameRenderer::render(const Snapshot& snap) {
     opt.exact_depth = settings_.exact_depth;
     if (!settings_.exact_depth) {
         // Front to back, so that the depth test rejects what is hidden before it is shaded.
+        // Depth of each sphere's nearest point along the view, computed once, then sorted.
         const Eigen::Vector3f eye = cam.eye(), fwd = cam.forward();
-        std::sort(instances_.begin(), instances_.end(), [&](const SphereInstance& a, const SphereInstance& b) {
-            return fwd.dot(Eigen::Vector3f(a.x, a.y, a.z) - eye) - a.r < fwd.dot(Eigen::Vector3f(b.x, b.y, b.z) - eye) - b.r;
-        });
+        order_.resize(instances_.size());
+        for (std::size_t k = 0; k < instances_.size(); ++k) {
+            const SphereInstance& a = instances_[k];
+            order_[k] = {fwd.dot(Eigen::Vector3f(a.x, a.y, a.z) - eye) - a.r, std::uint32_t(k)};
+        }
+        std::sort(order_.begin(), order_.end());
+        sorted_.resize(instances_.size());
+        for (std::size_t k = 0; k < order_.size(); ++k) sorted_[k] = instances_[order_[k].second];
+        instances_.swap(sorted_);
     }
     scene_->set_spheres(instances_);
 

@@ -72,6 +72,8 @@ private:
     ColourRange range_;
     bool cut_active_ = false;
     std::vector<SphereInstance> instances_;
+    std::vector<SphereInstance> sorted_;                  ///< front-to-back copy (exact_depth off)
+    std::vector<std::pair<float, std::uint32_t>> order_;  ///< (depth, index) for that sort
     std::string wall_signature_;
     float wall_top_ = std::numeric_limits<float>::infinity();  ///< walls drawn up to this z
     unsigned fbo_ = 0, colour_rb_ = 0, depth_rb_ = 0;
