@@ -1,6 +1,7 @@
 #include "bench_command.h"
 
 #include "hopper/hopper.h"
+#include "hopper/io/h5.h"
 #include "hopper/scene.h"
 
 #include <nlohmann/json.hpp>
@@ -8,8 +9,11 @@
 #include <sys/resource.h>
 
 #include <chrono>
+#include <cstdint>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <iostream>
 #include <thread>
 
@@ -93,6 +97,8 @@ int bench_parts(hopper::HopperRun& run, const BenchOptions& opt) {
 
 }  // namespace
 
+int time_discharge(hopper::HopperRun& run, const BenchOptions& opt);
+
 int bench_scene(const BenchOptions& opt) {
     auto loaded = hopper::load_scene(opt.scene, opt.sets);
     if (auto* err = std::get_if<hopper::SceneError>(&loaded)) {
@@ -111,9 +117,53 @@ int bench_scene(const BenchOptions& opt) {
         return 2;
     }
     hopper::HopperRun& run = *std::get<hopper::RunSetup>(made).hopper;
-    std::fprintf(stderr, "bench %s: filling %zu particles (untimed) ...\n", opt.scene.c_str(), run.sim().particles().size());
-    while (run.phase() == hopper::HopperRun::Phase::filling)
-        if (run.advance() != hopper::StepStatus::ok) { std::cerr << "error: the fill diverged\n"; return 1; }
+    // The settled bed is cached (a checkpoint keyed by the scene text and its overrides), so that
+    // repeated benches time the same bed and skip the fill.
+    namespace fs = std::filesystem;
+    fs::path cache;
+    if (!opt.cache_dir.empty()) {
+        std::ostringstream key;
+        key << std::ifstream(opt.scene).rdbuf();
+        for (const auto& s : opt.sets) key << "\n--set " << s;
+        std::uint64_t h = 1469598103934665603ull;  // FNV-1a
+        for (unsigned char c : key.str()) { h ^= c; h *= 1099511628211ull; }
+        char name[64];
+        std::snprintf(name, sizeof name, "-%016llx.h5", (unsigned long long)h);
+        cache = fs::path(opt.cache_dir) / (fs::path(opt.scene).stem().string() + name);
+    }
+    bool loaded_bed = false;
+    if (!cache.empty() && !opt.refill && fs::exists(cache)) {
+        hopper::Archive ar;
+        std::string err;
+        if (hopper::io::read_checkpoint(cache, ar, err) && (err = run.load(ar)).empty() &&
+            run.phase() != hopper::HopperRun::Phase::filling) {
+            loaded_bed = true;
+            std::fprintf(stderr, "bench %s: settled bed of %zu particles from %s (--refill to fill anew)\n", opt.scene.c_str(),
+                         run.sim().particles().size(), cache.string().c_str());
+        } else {
+            std::fprintf(stderr, "bench: the cached bed %s cannot be used (%s): filling anew\n", cache.string().c_str(), err.c_str());
+            made = hopper::make_run(scene, opt.threads);
+        }
+    }
+    hopper::HopperRun& brun = *std::get<hopper::RunSetup>(made).hopper;
+    if (!loaded_bed) {
+        std::fprintf(stderr, "bench %s: filling %zu particles (untimed) ...\n", opt.scene.c_str(), brun.sim().particles().size());
+        while (brun.phase() == hopper::HopperRun::Phase::filling)
+            if (brun.advance() != hopper::StepStatus::ok) { std::cerr << "error: the fill diverged\n"; return 1; }
+        if (!cache.empty()) {
+            std::error_code ec;
+            fs::create_directories(cache.parent_path(), ec);
+            hopper::Archive ar;
+            brun.save(ar);
+            std::string err;
+            if (!hopper::io::write_checkpoint(ar, cache, err))
+                std::fprintf(stderr, "bench: could not cache the settled bed in %s (%s)\n", cache.string().c_str(), err.c_str());
+        }
+    }
+    return time_discharge(brun, opt);
+}
+
+int time_discharge(hopper::HopperRun& run, const BenchOptions& opt) {
     const auto settled = run.results();
     const hopper::StepProfile before = run.sim().profile();
     const std::size_t n0 = run.sim().particles().size();
@@ -145,6 +195,9 @@ int bench_scene(const BenchOptions& opt) {
     std::printf("steps per second       %.1f\n", double(done) / wall);
     std::printf("peak memory (RSS)      %.1f MiB\n", double(ru.ru_maxrss) / 1024.0);
     std::printf("bytes per particle     %.0f (particle arrays, lists, contact history, scratch)\n", bpp);
+    std::printf("pairs, contacts        %.2f listed pairs, %.2f contacts (particle and wall) per particle\n",
+                double(run.sim().pair_list().pairs()) / double(run.sim().particles().size()),
+                double(run.sim().contacts()) / double(run.sim().particles().size()));
     std::printf("time share             neighbour %.1f %%, particle contacts %.1f %%, wall contacts %.1f %%, integration %.1f %%\n",
                 100 * tn / tsum, 100 * tp / tsum, 100 * tw / tsum, 100 * ti / tsum);
     if (!opt.json.empty()) {

@@ -15,6 +15,9 @@ struct BenchOptions {
     /// variant in turn (rolling friction off, tangential force off, force recording on), and
     /// the energy guard's look.
     bool parts = false;
+    /// Directory of cached settled beds ("" : always fill); --refill ignores and rewrites the cache.
+    std::string cache_dir = "runs/bench-cache";
+    bool refill = false;
 };
 
 /// `hopperdem bench`: fills and settles the scene untimed, then times `steps` steps of

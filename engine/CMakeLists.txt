@@ -3,6 +3,7 @@ set(HOPPER_ENGINE_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/src/walls.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/neighbor.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/simulation.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/pair_batch.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/thread_pool.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/psd.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/hopper.cpp
@@ -11,6 +12,9 @@ set(HOPPER_ENGINE_SOURCES
 add_library(engine ${HOPPER_ENGINE_SOURCES})
 target_include_directories(engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(engine PUBLIC Eigen3::Eigen Threads::Threads)
+# The batched contact kernel's square roots become SIMD instructions only when sqrt need not set
+# errno (nothing in the engine reads errno).
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/pair_batch.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno")
 
 # Scene files (TOML) and the parameter records behind them.
 find_package(tomlplusplus REQUIRED)

@@ -3,6 +3,10 @@
 #include "fixture.h"
 
 #include "hopper/contact_law.h"
+#include "hopper/pair_batch.h"
+
+#include <random>
+#include <type_traits>
 
 #include <cstdio>
 
@@ -248,4 +252,90 @@ TEST(ContactLaw, EffectiveModuli) {
     EXPECT_NEAR(hopper::effective_shear(a, a), G / (2 * 1.75), 1e-3);
     EXPECT_DOUBLE_EQ(hopper::damping_beta(1.0), 0.0);
     EXPECT_NEAR(hopper::damping_beta(0.5), 0.2155, 1e-4);
+}
+
+// The batched SIMD kernel (pair_batch.h, used by the force pass) against the scalar law it
+// restates: random contacts that stick and slide, roll and do not, in every build this CPU can
+// run. Tolerance 1e-9 relative to each quantity's scale: the two differ only by rounding (fused
+// multiply-adds, another order of a few products); a wrong sign, a missing term or a branch
+// turned into the wrong select is off by order one.
+TEST(PairBatch, MatchesTheScalarLawInEveryInstructionSet) {
+    using namespace hopper;
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<double> u(-1, 1), pos(0, 1);
+    const double dt = 2e-5;
+    for (int variant = 0; variant < 8; ++variant) {
+        const bool tang = variant & 4, roll = variant & 2, clamp = variant & 1;
+        for (const auto& kern : pair_batch_kernels(tang, roll, clamp)) {
+            PairBatch b;
+            b.n = 45;  // not a multiple of any vector width
+            struct Ref { ContactResult c; Vec3 h; double ov; };
+            std::vector<Ref> ref(b.n);
+            Material ma{"a", 1e8, 0.25, 2460}, mb{"b", 7e10, 0.3, 7800};
+            int sliding = 0;
+            for (int l = 0; l < b.n; ++l) {
+                const PairConstants pc = make_pair_constants(l % 3 ? ma : mb, ma, Interaction{0.3 + 0.6 * pos(rng), 0.5, 0.05});
+                const double ri = 0.001 + 0.009 * pos(rng), rj = 0.001 + 0.009 * pos(rng);
+                Vec3 n(u(rng), u(rng), u(rng));
+                n.normalize();
+                const double delta = (0.001 + 0.05 * pos(rng)) * std::min(ri, rj);
+                const Vec3 d = (ri + rj - delta) * n;
+                const double mi = 2460 * 4.18879 * ri * ri * ri, mj = 2460 * 4.18879 * rj * rj * rj;
+                const double Ii = 0.4 * mi * ri * ri, Ij = 0.4 * mj * rj * rj;
+                const Vec3 vrel(u(rng), u(rng), u(rng)), wi = 50 * Vec3(u(rng), u(rng), u(rng)),
+                           wj = (l % 5 == 0) ? wi : Vec3(50 * Vec3(u(rng), u(rng), u(rng)));
+                // Springs from none to far beyond the Coulomb limit.
+                const Vec3 h = (l % 4 == 0) ? Vec3::Zero() : Vec3(std::pow(10.0, -7 + 4 * pos(rng)) * Vec3(u(rng), u(rng), u(rng)));
+                b.dx[l] = d.x(); b.dy[l] = d.y(); b.dz[l] = d.z(); b.d2[l] = d.squaredNorm();
+                b.ri[l] = ri; b.rj[l] = rj; b.mi[l] = mi; b.mj[l] = mj; b.ii[l] = Ii; b.ij[l] = Ij;
+                b.vx[l] = vrel.x(); b.vy[l] = vrel.y(); b.vz[l] = vrel.z();
+                b.wix[l] = wi.x(); b.wiy[l] = wi.y(); b.wiz[l] = wi.z();
+                b.wjx[l] = wj.x(); b.wjy[l] = wj.y(); b.wjz[l] = wj.z();
+                b.hx[l] = h.x(); b.hy[l] = h.y(); b.hz[l] = h.z();
+                b.ys[l] = pc.y_star; b.gs[l] = pc.g_star; b.damp[l] = pc.damp; b.mus[l] = pc.mu_s; b.mur[l] = pc.mu_r;
+                b.ton[l] = pc.t_over_n;
+                // The scalar law on the same contact, as the force pass called it before.
+                const double dist = d.norm();
+                ContactGeometry g{d / dist, ri + rj - dist, 0, 0};
+                g.li = ri - 0.5 * g.delta;
+                g.lj = rj - 0.5 * g.delta;
+                Vec3 hs = h;
+                ContactResult c;
+                auto call = [&](auto T, auto R, auto C) {
+                    c = hertz_mindlin<decltype(T)::value, decltype(R)::value, decltype(C)::value>(
+                        pc, g, ri * rj / (ri + rj), mi * mj / (mi + mj), vrel, wi, wj, ri, rj, Ii, Ij, &hs, dt);
+                };
+                using F = std::false_type;
+                using Tr = std::true_type;
+                switch (variant) {
+                    case 0: call(F{}, F{}, F{}); break;
+                    case 1: call(F{}, F{}, Tr{}); break;
+                    case 2: call(F{}, Tr{}, F{}); break;
+                    case 3: call(F{}, Tr{}, Tr{}); break;
+                    case 4: call(Tr{}, F{}, F{}); break;
+                    case 5: call(Tr{}, F{}, Tr{}); break;
+                    case 6: call(Tr{}, Tr{}, F{}); break;
+                    default: call(Tr{}, Tr{}, Tr{}); break;
+                }
+                if (tang && (c.force + c.fn * g.n).norm() >= 0.999999 * pc.mu_s * std::abs(c.fn)) ++sliding;
+                ref[l] = {c, hs, g.delta / std::min(ri, rj)};
+            }
+            kern.fn(b, dt);
+            for (int l = 0; l < b.n; ++l) {
+                SCOPED_TRACE(std::string(kern.isa) + " variant " + std::to_string(variant) + " lane " + std::to_string(l));
+                const auto& r = ref[l];
+                const double fs = r.c.force.norm() + 1e-30, ts = r.c.torque_i.norm() + r.c.torque_j.norm() + 1e-30;
+                EXPECT_LT((Vec3(b.fx[l], b.fy[l], b.fz[l]) - r.c.force).norm(), 1e-9 * fs);
+                EXPECT_LT((Vec3(b.tix[l], b.tiy[l], b.tiz[l]) - r.c.torque_i).norm(), 1e-9 * ts);
+                EXPECT_LT((Vec3(b.tjx[l], b.tjy[l], b.tjz[l]) - r.c.torque_j).norm(), 1e-9 * ts);
+                if (tang) EXPECT_LT((Vec3(b.hx[l], b.hy[l], b.hz[l]) - r.h).norm(), 1e-9 * (r.h.norm() + 1e-30));
+                EXPECT_NEAR(b.ov[l], r.ov, 1e-12);
+            }
+            // The sample covers both sides of the Coulomb limit.
+            if (tang) {
+                EXPECT_GT(sliding, 3) << kern.isa;
+                EXPECT_LT(sliding, b.n - 3) << kern.isa;
+            }
+        }
+    }
 }

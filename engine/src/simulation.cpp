@@ -2,6 +2,8 @@
 
 #include "hopper/fields.h"
 
+#include "hopper/pair_batch.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -109,6 +111,7 @@ void Simulation::setup_constants() {
         HOP_P(1,1,1,0,0), HOP_P(1,1,1,0,1), HOP_P(1,1,1,1,0), HOP_P(1,1,1,1,1),
 #undef HOP_P
     };
+    batch_fn_ = pair_batch_kernel(parts_.tangential, parts_.rolling, parts_.clamp_normal);
     pass_ = table[(parts_.tangential ? 16 : 0) + (parts_.rolling ? 8 : 0) +
                   (parts_.record_force ? 4 : 0) + (per ? 2 : 0) + (parts_.clamp_normal ? 1 : 0)];
     reset_energy_guard();  // a live change of the contact law changes the elastic energy
@@ -268,9 +271,8 @@ void Simulation::force_pass() {
     const int T = pool_->size();
     const bool serial = pool_->serial(N);
     const int nbuf = serial ? 1 : T;
-    if (int(buf_f_.size()) < nbuf) {
-        buf_f_.resize(nbuf); buf_t_.resize(nbuf); buf_fs_.resize(nbuf);
-    }
+    while (int(batch_.size()) < nbuf) batch_.push_back(std::make_unique<PairBatch>());
+    if (int(ghosts_.size()) < nbuf) ghosts_.resize(nbuf);
     thread_max_overlap_.assign(nbuf, 0.0);
     thread_max_overlap_at_.assign(nbuf, 0);
     thread_contacts_.assign(nbuf, 0);
@@ -280,22 +282,30 @@ void Simulation::force_pass() {
     const Vec3 L = model_.domain.length();
 
     const auto t0 = Clock::now();
+    const PairBatchFn kernel = batch_fn_;
     pool_->parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
-        // Buffers: thread 0 uses the particle arrays, others their own (zeroed here).
-        Vec3* F;
-        Vec3* Tq;
+        // Each thread owns the rows [b, e): it writes the forces of its own particles directly
+        // and keeps what it adds to other threads' particles as ghosts, applied by their owner
+        // after the pass in thread order (race-free, and deterministic for a thread count).
+        Vec3* F = p_.f.data();
+        Vec3* Tq = p_.t.data();
         double* FS = nullptr;
-        if (tid == 0) {
-            F = p_.f.data(); Tq = p_.t.data();
-            if constexpr (Rec) FS = p_.force_sum.data();
-            for (std::size_t i = 0; i < N; ++i) { F[i].setZero(); Tq[i].setZero(); }
-            if constexpr (Rec) std::fill(FS, FS + N, 0.0);
-        } else {
-            buf_f_[tid].assign(N, Vec3::Zero());
-            buf_t_[tid].assign(N, Vec3::Zero());
-            F = buf_f_[tid].data(); Tq = buf_t_[tid].data();
-            if constexpr (Rec) { buf_fs_[tid].assign(N, 0.0); FS = buf_fs_[tid].data(); }
-        }
+        if constexpr (Rec) FS = p_.force_sum.data();
+        for (std::size_t i = b; i < e; ++i) { F[i].setZero(); Tq[i].setZero(); }
+        if constexpr (Rec) std::fill(FS + b, FS + e, 0.0);
+        auto& ghosts = ghosts_[tid];
+        ghosts.clear();
+        PairBatch& B = *batch_[tid];
+        B.n = 0;
+        // One particle material: the pair constants are the same in every lane, set once.
+        const bool uniform = nm == 1;
+        if (uniform)
+            for (int l = 0; l < PairBatch::kLanes; ++l) {
+                const PairConstants& pc = pp_[0];
+                B.ys[l] = pc.y_star; B.gs[l] = pc.g_star; B.damp[l] = pc.damp;
+                B.mus[l] = pc.mu_s; B.mur[l] = pc.mu_r; B.ton[l] = pc.t_over_n;
+            }
+        const Index lo = Index(b), hi = Index(e);
         double maxov = 0;
         Index maxat = 0;
         std::size_t ncont = 0;
@@ -306,48 +316,90 @@ void Simulation::force_pass() {
         const double* M = p_.mass.data();
         const double* I = p_.inertia.data();
         const auto* MAT = p_.material.data();
+        const Index* J = pairs_.j.data();
+        const Index* OFF = pairs_.offset.data();
+        Vec3* H = Tang ? pairs_.hist.data() : nullptr;
+        const PairConstants* PP = pp_.data();
+        auto flush = [&] {
+            kernel(B, dt);
+            for (int l = 0; l < B.n; ++l) {
+                const Index i = B.i[l], j = B.j[l];
+                const Vec3 f(B.fx[l], B.fy[l], B.fz[l]);
+                const Vec3 tj(B.tjx[l], B.tjy[l], B.tjz[l]);
+                F[i] += f;
+                Tq[i] += Vec3(B.tix[l], B.tiy[l], B.tiz[l]);
+                double fm = 0;
+                if constexpr (Rec) { fm = f.norm(); FS[i] += fm; }
+                if (j >= lo && j < hi) {
+                    F[j] -= f;
+                    Tq[j] += tj;
+                    if constexpr (Rec) FS[j] += fm;
+                } else {
+                    ghosts.push_back(Ghost{j, -f, tj, fm});
+                }
+                if constexpr (Tang) H[B.k[l]] = Vec3(B.hx[l], B.hy[l], B.hz[l]);
+                const double ov = B.ov[l];
+                if (ov > maxov) { maxov = ov; maxat = B.ri[l] < B.rj[l] ? i : j; }
+            }
+            ncont += std::size_t(B.n);
+            B.n = 0;
+        };
         for (std::size_t i = b; i < e; ++i) {
-            const Vec3 xi = X[i];
-            const double ri = R[i];
-            for (Index k = pairs_.offset[i]; k < pairs_.offset[i + 1]; ++k) {
-                const Index j = pairs_.j[k];
-                Vec3 d = X[j] - xi;
-                if constexpr (Per) d += image_shift(pairs_.image[k], L);
-                const double rj = R[j];
-                const double rs = ri + rj;
-                const double dist2 = d.squaredNorm();
-                if (dist2 >= rs * rs) {
-                    if constexpr (Tang) pairs_.hist[k].setZero();
-                    continue;
+            const Vec3 xi = X[i], vi = V[i], wi = W[i];
+            const double ri = R[i], mi = M[i], ii = I[i];
+            const std::size_t row = std::size_t(MAT[i]) * nm;
+            for (Index k0 = OFF[i], kend = OFF[i + 1]; k0 < kend; k0 += PairBatch::kChunk) {
+                const Index k1 = std::min<Index>(k0 + PairBatch::kChunk, kend);
+                if (B.n + PairBatch::kChunk > PairBatch::kLanes) flush();
+                const int q1 = int(k1 - k0);
+                double cdx[PairBatch::kChunk], cdy[PairBatch::kChunk], cdz[PairBatch::kChunk], cd2[PairBatch::kChunk],
+                    crj[PairBatch::kChunk];
+                Index cj[PairBatch::kChunk];
+                int ct[PairBatch::kChunk];
+                for (int q = 0; q < q1; ++q) {
+                    const Index k = k0 + Index(q);
+                    const Index j = J[k];
+                    Vec3 d = X[j] - xi;
+                    if constexpr (Per) d += image_shift(pairs_.image[k], L);
+                    const double rj = R[j];
+                    const double rs = ri + rj;
+                    const double dist2 = d.squaredNorm();
+                    cj[q] = j; cdx[q] = d.x(); cdy[q] = d.y(); cdz[q] = d.z(); cd2[q] = dist2; crj[q] = rj;
+                    ct[q] = dist2 < rs * rs ? 1 : 0;
                 }
-                const double dist = std::sqrt(dist2);
-                ContactGeometry geo;
-                geo.n = d / dist;
-                geo.delta = rs - dist;
-                geo.li = ri - 0.5 * geo.delta;
-                geo.lj = rj - 0.5 * geo.delta;
-                const double reff = ri * rj / rs;
-                const double meff = M[i] * M[j] / (M[i] + M[j]);
-                Vec3 dummy;
-                Vec3* hist = &dummy;
-                if constexpr (Tang) hist = &pairs_.hist[k];
-                const auto c = hertz_mindlin<Tang, Roll, Clamp>(
-                    pp_[MAT[i] * nm + MAT[j]], geo, reff, meff, V[i] - V[j], W[i], W[j], ri, rj,
-                    I[i], I[j], hist, dt);
-                F[i] += c.force;
-                F[j] -= c.force;
-                Tq[i] += c.torque_i;
-                Tq[j] += c.torque_j;
-                if constexpr (Rec) {
-                    const double fm = c.force.norm();
-                    FS[i] += fm;
-                    FS[j] += fm;
+                int l = B.n;
+                for (int q = 0; q < q1; ++q) {
+                    const Index k = k0 + Index(q);
+                    B.j[l] = cj[q]; B.k[l] = k;
+                    B.dx[l] = cdx[q]; B.dy[l] = cdy[q]; B.dz[l] = cdz[q]; B.d2[l] = cd2[q]; B.rj[l] = crj[q];
+                    if constexpr (Tang) {
+                        double* h = H[k].data();
+                        const double hx = h[0], hy = h[1], hz = h[2];
+                        B.hx[l] = hx; B.hy[l] = hy; B.hz[l] = hz;
+                        const bool touch = ct[q] != 0;
+                        h[0] = touch ? hx : 0.0; h[1] = touch ? hy : 0.0; h[2] = touch ? hz : 0.0;
+                    }
+                    l += ct[q];
                 }
-                const double ov = geo.delta / std::min(ri, rj);
-                if (ov > maxov) { maxov = ov; maxat = Index(ri < rj ? i : j); }
-                ++ncont;
+                for (int m = B.n; m < l; ++m) {
+                    const Index j = B.j[m];
+                    B.i[m] = Index(i);
+                    B.ri[m] = ri; B.mi[m] = mi; B.mj[m] = M[j]; B.ii[m] = ii; B.ij[m] = I[j];
+                    const Vec3 vr = vi - V[j];
+                    B.vx[m] = vr.x(); B.vy[m] = vr.y(); B.vz[m] = vr.z();
+                    const Vec3& wj = W[j];
+                    B.wix[m] = wi.x(); B.wiy[m] = wi.y(); B.wiz[m] = wi.z();
+                    B.wjx[m] = wj.x(); B.wjy[m] = wj.y(); B.wjz[m] = wj.z();
+                    if (!uniform) {
+                        const PairConstants& pc = PP[row + MAT[j]];
+                        B.ys[m] = pc.y_star; B.gs[m] = pc.g_star; B.damp[m] = pc.damp;
+                        B.mus[m] = pc.mu_s; B.mur[m] = pc.mu_r; B.ton[m] = pc.t_over_n;
+                    }
+                }
+                B.n = l;
             }
         }
+        if (B.n) flush();
         thread_max_overlap_[tid] = maxov;
         thread_max_overlap_at_[tid] = maxat;
         thread_contacts_[tid] = ncont;
@@ -356,17 +408,25 @@ void Simulation::force_pass() {
     prof_.t_pairs += std::chrono::duration<double>(t1 - t0).count();
 
     // Reduction (fixed order), gravity, then wall contacts per particle (owner only: no race).
+    const bool kick = kick_;
+    const double half = 0.5 * dt;
+    thread_nonfinite_.assign(nbuf, 0);
     pool_->parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
         double maxov = 0;
         Index maxat = 0;
         std::size_t ncont = 0;
+        bool nonfinite = false;
+        if (nbuf > 1)
+            for (int t = 0; t < nbuf; ++t)
+                for (const Ghost& gh : ghosts_[t])
+                    if (gh.j >= b && gh.j < e) {
+                        p_.f[gh.j] += gh.f;
+                        p_.t[gh.j] += gh.t;
+                        if constexpr (Rec) p_.force_sum[gh.j] += gh.fs;
+                    }
+        const Index* WOFF = wlist_.offset.data();
         for (std::size_t i = b; i < e; ++i) {
-            for (int t = 1; t < nbuf; ++t) {
-                p_.f[i] += buf_f_[t][i];
-                p_.t[i] += buf_t_[t][i];
-                if constexpr (Rec) p_.force_sum[i] += buf_fs_[t][i];
-            }
-            p_.f[i] += p_.mass[i] * g;
+            if (WOFF[i] == WOFF[i + 1]) continue;  // most particles are nowhere near a wall
             const double ri = p_.radius[i];
             Vec3 used[8];
             std::uint16_t used_wall[8];
@@ -413,6 +473,40 @@ void Simulation::force_pass() {
                 ++ncont;
             }
         }
+        // Gravity, then the step's closing half kick while the forces are at hand (no pass of
+        // its own over the particles).
+        double* Fd = p_.f[0].data();
+        const double* Td = p_.t[0].data();
+        double* Vd = p_.v[0].data();
+        double* Wd = p_.w[0].data();
+        const double* Md = p_.mass.data();
+        const double* IMd = p_.inv_mass.data();
+        const double* IId = p_.inv_inertia.data();
+        const double gx = g.x(), gy = g.y(), gz = g.z();
+        if (N > 0) {
+            if (kick) {
+                double bad = 0;
+                for (std::size_t i = b; i < e; ++i) {
+                    const double m = Md[i], hm = half * IMd[i], hi = half * IId[i];
+                    double* f = Fd + 3 * i;
+                    f[0] += m * gx; f[1] += m * gy; f[2] += m * gz;
+                    double* v = Vd + 3 * i;
+                    v[0] += hm * f[0]; v[1] += hm * f[1]; v[2] += hm * f[2];
+                    double* w = Wd + 3 * i;
+                    const double* t = Td + 3 * i;
+                    w[0] += hi * t[0]; w[1] += hi * t[1]; w[2] += hi * t[2];
+                    bad += (v[0] - v[0]) + (v[1] - v[1]) + (v[2] - v[2]);  // NaN for a non-finite velocity
+                }
+                nonfinite = !(bad == 0);
+            } else {
+                for (std::size_t i = b; i < e; ++i) {
+                    const double m = Md[i];
+                    double* f = Fd + 3 * i;
+                    f[0] += m * gx; f[1] += m * gy; f[2] += m * gz;
+                }
+            }
+        }
+        thread_nonfinite_[tid] = nonfinite;
         if (maxov > thread_max_overlap_[tid]) {
             thread_max_overlap_[tid] = maxov;
             thread_max_overlap_at_[tid] = maxat;
@@ -457,22 +551,12 @@ StepStatus Simulation::step() {
     open_due_gates();
     prof_.t_integrate += seconds_since(t0);
 
+    kick_ = true;  // the force pass ends with the closing half kick
     compute_forces();
+    kick_ = false;
 
-    t0 = Clock::now();
-    std::vector<char> bad(pool_->size(), 0);
-    pool_->parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
-        bool nonfinite = false;
-        for (std::size_t i = b; i < e; ++i) {
-            p_.v[i] += (half * p_.inv_mass[i]) * p_.f[i];
-            p_.w[i] += (half * p_.inv_inertia[i]) * p_.t[i];
-            nonfinite |= !p_.v[i].allFinite();
-        }
-        bad[tid] = nonfinite;
-    });
-    prof_.t_integrate += seconds_since(t0);
     report_ = StepReport{};
-    for (char c : bad)
+    for (char c : thread_nonfinite_)
         if (c) {
             std::size_t i = 0;
             while (i < N && p_.v[i].allFinite() && p_.x[i].allFinite()) ++i;
@@ -544,9 +628,8 @@ Energies Simulation::energies() const {
 
 std::size_t Simulation::scratch_bytes() const {
     std::size_t b = x_at_build_.capacity() * sizeof(Vec3);
-    for (const auto& v : buf_f_) b += v.capacity() * sizeof(Vec3);
-    for (const auto& v : buf_t_) b += v.capacity() * sizeof(Vec3);
-    for (const auto& v : buf_fs_) b += v.capacity() * sizeof(double);
+    b += batch_.size() * sizeof(PairBatch);
+    for (const auto& v : ghosts_) b += v.capacity() * sizeof(Ghost);
     return b;
 }
 

@@ -5,9 +5,9 @@
 //   1. half kick  v += dt/2 f/m, w += dt/2 t/I;  drift x += dt v   (tracks the largest drift)
 //   2. if some particle drifted more than skin/2 since the last build: rebuild the neighbour
 //      and wall lists (history carried over)
-//   3. force pass: gravity, particle-particle contacts (half list, per-thread accumulation,
-//      reduced in a fixed order), particle-wall contacts
-//   4. half kick with the new forces
+//   3. force pass: gravity, particle-particle contacts (half list, batched SIMD kernel, per-thread ghosts
+//      applied in a fixed order), particle-wall contacts
+//   4. half kick with the new forces (applied inside the wall pass, per particle, once its force is complete)
 #pragma once
 
 #include "hopper/archive.h"
@@ -21,6 +21,8 @@
 #include <vector>
 
 namespace hopper {
+
+struct PairBatch;
 
 /// Everything a scene describes about the physics.
 struct Model {
@@ -156,10 +158,20 @@ private:
     std::vector<PairConstants> pp_;   ///< per (material_i, material_j)
     std::vector<PairConstants> pw_;   ///< per material
     // Per-thread accumulation buffers (thread 0 writes straight into p_.f / p_.t).
-    std::vector<std::vector<Vec3>> buf_f_, buf_t_;
-    std::vector<std::vector<double>> buf_fs_;
+    // Per thread: the contact batch of the SIMD kernel, and the contributions to particles
+    // outside the thread's own block of rows (applied by their owner after the pass).
+    struct Ghost {
+        Index j;
+        Vec3 f, t;
+        double fs;
+    };
+    std::vector<std::unique_ptr<PairBatch>> batch_;
+    std::vector<std::vector<Ghost>> ghosts_;
+    void (*batch_fn_)(PairBatch&, double) = nullptr;
     std::vector<double> thread_max_overlap_;
     std::vector<std::size_t> thread_contacts_;
+    std::vector<char> thread_nonfinite_;
+    bool kick_ = false;  ///< the force pass also applies the step's closing half kick
     double max_overlap_ = 0;
     std::size_t n_contacts_ = 0;
     std::vector<Index> thread_max_overlap_at_;

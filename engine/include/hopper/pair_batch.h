@@ -1,0 +1,141 @@
+// The particle-particle contact law of contact_law.h (hertz_mindlin), evaluated on a batch of
+// contacts laid out as structure-of-arrays, so that the compiler turns the lane loop into SIMD
+// code (square roots and divisions of 2, 4 or 8 contacts at once instead of one long chain of
+// latencies per contact). The force pass gathers the touching pairs of a block of rows into a
+// batch, calls one of these kernels, and scatters the results. Branches of the scalar law
+// (Coulomb cap, rolling torque, spring rotation) are selects here; the figures are the same
+// law to rounding (tests/test_contact.cpp compares both).
+//
+// The kernel is compiled for three instruction sets (x86-64 baseline, AVX2+FMA, AVX-512) and
+// chosen once at run time from what the CPU has (pair_batch_kernel()); other architectures
+// get the baseline build.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+namespace hopper {
+
+struct alignas(64) PairBatch {
+    static constexpr int kLanes = 64;
+    static constexpr int kChunk = 16;  ///< pairs examined per gather step (room kept in the batch)
+    int n = 0;
+    // Bookkeeping (not touched by the kernel).
+    std::uint32_t i[kLanes], j[kLanes], k[kLanes];
+    // Inputs: d = x_j - x_i (unit: m), its squared length, radii, masses, moments of inertia,
+    // v_i - v_j, angular velocities, tangential spring, pair constants.
+    double dx[kLanes], dy[kLanes], dz[kLanes], d2[kLanes];
+    double ri[kLanes], rj[kLanes], mi[kLanes], mj[kLanes], ii[kLanes], ij[kLanes];
+    double vx[kLanes], vy[kLanes], vz[kLanes];
+    double wix[kLanes], wiy[kLanes], wiz[kLanes], wjx[kLanes], wjy[kLanes], wjz[kLanes];
+    double hx[kLanes], hy[kLanes], hz[kLanes];
+    double ys[kLanes], gs[kLanes], damp[kLanes], mus[kLanes], mur[kLanes], ton[kLanes];
+    // Outputs: force on i (j gets the opposite), torques, overlap over the smaller radius. The
+    // spring is written back into hx, hy, hz.
+    double fx[kLanes], fy[kLanes], fz[kLanes];
+    double tix[kLanes], tiy[kLanes], tiz[kLanes], tjx[kLanes], tjy[kLanes], tjz[kLanes];
+    double ov[kLanes];
+};
+
+/// Evaluates the batch in place. Tang: tangential spring with history; Roll: rolling torque;
+/// Clamp: total normal force clamped at zero.
+using PairBatchFn = void (*)(PairBatch& b, double dt);
+
+template <bool Tang, bool Roll, bool Clamp>
+[[gnu::always_inline]] inline void pair_batch_body(PairBatch& b, double dt) {
+    const int n = b.n;
+    constexpr double kTiny = 1e-300;
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC ivdep
+#endif
+    for (int l = 0; l < n; ++l) {
+        const double dist = std::sqrt(b.d2[l]);
+        const double inv = 1.0 / dist;
+        const double nx = b.dx[l] * inv, ny = b.dy[l] * inv, nz = b.dz[l] * inv;
+        const double ri = b.ri[l], rj = b.rj[l], rs = ri + rj;
+        const double delta = rs - dist;
+        const double reff = ri * rj / rs;
+        const double meff = b.mi[l] * b.mj[l] / (b.mi[l] + b.mj[l]);
+        const double sqrt_rd = std::sqrt(reff * delta);
+        const double ys = b.ys[l];
+        const double fn_el = (4.0 / 3.0) * ys * sqrt_rd * delta;
+        const double sn = 2.0 * ys * sqrt_rd;
+        const double vx = b.vx[l], vy = b.vy[l], vz = b.vz[l];
+        const double vn = vx * nx + vy * ny + vz * nz;
+        const double gn = b.damp[l] * std::sqrt(sn * meff);
+        double fn = fn_el + gn * vn;
+        if constexpr (Clamp) fn = fn > 0 ? fn : 0.0;
+        const double fn_abs = std::fabs(fn);
+        double fx = -fn * nx, fy = -fn * ny, fz = -fn * nz;
+        double tix = 0, tiy = 0, tiz = 0, tjx = 0, tjy = 0, tjz = 0;
+        const double wix = b.wix[l], wiy = b.wiy[l], wiz = b.wiz[l];
+        const double wjx = b.wjx[l], wjy = b.wjy[l], wjz = b.wjz[l];
+        if constexpr (Tang) {
+            const double li = ri - 0.5 * delta, lj = rj - 0.5 * delta;
+            // vc = vrel + (li wi + lj wj) x n; vt = vc - (vc.n) n
+            const double ax = li * wix + lj * wjx, ay = li * wiy + lj * wjy, az = li * wiz + lj * wjz;
+            const double cx = vx + (ay * nz - az * ny);
+            const double cy = vy + (az * nx - ax * nz);
+            const double cz = vz + (ax * ny - ay * nx);
+            const double cn = cx * nx + cy * ny + cz * nz;
+            const double vtx = cx - cn * nx, vty = cy - cn * ny, vtz = cz - cn * nz;
+            // The spring, turned into the current tangent plane with its length kept.
+            double sx = b.hx[l], sy = b.hy[l], sz = b.hz[l];
+            const double s2 = sx * sx + sy * sy + sz * sz;
+            const double sn_ = sx * nx + sy * ny + sz * nz;
+            sx -= sn_ * nx; sy -= sn_ * ny; sz -= sn_ * nz;
+            const double p2 = sx * sx + sy * sy + sz * sz;
+            const double keep = p2 > 0 ? std::sqrt(s2 / (p2 > 0 ? p2 : 1.0)) : 1.0;
+            sx = sx * keep + vtx * dt; sy = sy * keep + vty * dt; sz = sz * keep + vtz * dt;
+            const double st = 8.0 * b.gs[l] * sqrt_rd;
+            const double gt = gn * b.ton[l];
+            double ftx = -st * sx - gt * vtx, fty = -st * sy - gt * vty, ftz = -st * sz - gt * vtz;
+            const double ft2 = ftx * ftx + fty * fty + ftz * ftz;
+            const double limit = b.mus[l] * fn_abs;
+            const bool slide = ft2 > limit * limit;
+            const double cap = slide ? limit / std::sqrt(ft2 > kTiny ? ft2 : kTiny) : 1.0;
+            ftx *= cap; fty *= cap; ftz *= cap;
+            const double ist = 1.0 / st;
+            sx = slide ? -(ftx + gt * vtx) * ist : sx;
+            sy = slide ? -(fty + gt * vty) * ist : sy;
+            sz = slide ? -(ftz + gt * vtz) * ist : sz;
+            b.hx[l] = sx; b.hy[l] = sy; b.hz[l] = sz;
+            fx += ftx; fy += fty; fz += ftz;
+            const double qx = ny * ftz - nz * fty, qy = nz * ftx - nx * ftz, qz = nx * fty - ny * ftx;
+            tix = li * qx; tiy = li * qy; tiz = li * qz;
+            tjx = lj * qx; tjy = lj * qy; tjz = lj * qz;
+        }
+        if constexpr (Roll) {
+            // M_r = -mu_r |F_n| R_i w_rel/|w_rel|, capped so that it cannot reverse the relative
+            // rotation within one step.
+            const double rx = wix - wjx, ry = wiy - wjy, rz = wiz - wjz;
+            const double wn = std::sqrt(rx * rx + ry * ry + rz * rz);
+            const double mur = b.mur[l];
+            const double mi = mur * fn_abs * ri, mj = mur * fn_abs * rj;
+            const double rate = dt * (mi / b.ii[l] + mj / b.ij[l]);
+            const bool on = wn > 0 && mur > 0;
+            const double scale = rate > wn ? wn / (rate > kTiny ? rate : kTiny) : 1.0;
+            const double a = on ? scale / (wn > kTiny ? wn : kTiny) : 0.0;
+            tix -= a * mi * rx; tiy -= a * mi * ry; tiz -= a * mi * rz;
+            tjx += a * mj * rx; tjy += a * mj * ry; tjz += a * mj * rz;
+        }
+        b.fx[l] = fx; b.fy[l] = fy; b.fz[l] = fz;
+        b.tix[l] = tix; b.tiy[l] = tiy; b.tiz[l] = tiz;
+        b.tjx[l] = tjx; b.tjy[l] = tjy; b.tjz[l] = tjz;
+        b.ov[l] = delta / (ri < rj ? ri : rj);
+    }
+}
+
+/// The kernel for these parts, built for the best instruction set this CPU has.
+PairBatchFn pair_batch_kernel(bool tang, bool roll, bool clamp);
+/// Name of the instruction set pair_batch_kernel() picked ("avx512", "avx2", "baseline").
+const char* pair_batch_isa();
+/// Every build of the kernel this CPU can run, by instruction set name (for tests).
+struct NamedPairBatchFn {
+    const char* isa;
+    PairBatchFn fn;
+};
+std::vector<NamedPairBatchFn> pair_batch_kernels(bool tang, bool roll, bool clamp);
+
+}  // namespace hopper
