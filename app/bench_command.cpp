@@ -2,6 +2,7 @@
 
 #include "hopper/hopper.h"
 #include "hopper/io/h5.h"
+#include "hopper/pair_batch.h"
 #include "hopper/scene.h"
 
 #include <nlohmann/json.hpp>
@@ -198,6 +199,10 @@ int time_discharge(hopper::HopperRun& run, const BenchOptions& opt) {
     std::printf("pairs, contacts        %.2f listed pairs, %.2f contacts (particle and wall) per particle\n",
                 double(run.sim().pair_list().pairs()) / double(run.sim().particles().size()),
                 double(run.sim().contacts()) / double(run.sim().particles().size()));
+    const std::size_t nreb = pr.rebuilds - before.rebuilds;
+    std::printf("neighbour rebuilds     %zu (every %.1f steps, %.2f ms each)\n", nreb, nreb ? double(done) / double(nreb) : 0.0,
+                nreb ? 1e3 * tn / double(nreb) : 0.0);
+    std::printf("contact kernel         %s\n", hopper::pair_batch_isa());
     std::printf("time share             neighbour %.1f %%, particle contacts %.1f %%, wall contacts %.1f %%, integration %.1f %%\n",
                 100 * tn / tsum, 100 * tp / tsum, 100 * tw / tsum, 100 * ti / tsum);
     if (!opt.json.empty()) {
@@ -214,6 +219,8 @@ int time_discharge(hopper::HopperRun& run, const BenchOptions& opt) {
         j["steps_per_second"] = double(done) / wall;
         j["peak_rss_mib"] = double(ru.ru_maxrss) / 1024.0;
         j["bytes_per_particle"] = bpp;
+        j["rebuilds"] = nreb;
+        j["kernel_isa"] = hopper::pair_batch_isa();
         j["share"] = {{"neighbor", tn / tsum}, {"particle_contacts", tp / tsum}, {"wall_contacts", tw / tsum}, {"integration", ti / tsum}};
         std::ofstream(opt.json) << j.dump(2) << "\n";
     }

@@ -287,7 +287,7 @@ TEST(PairBatch, MatchesTheScalarLawInEveryInstructionSet) {
                 // Springs from none to far beyond the Coulomb limit.
                 const Vec3 h = (l % 4 == 0) ? Vec3::Zero() : Vec3(std::pow(10.0, -7 + 4 * pos(rng)) * Vec3(u(rng), u(rng), u(rng)));
                 b.dx[l] = d.x(); b.dy[l] = d.y(); b.dz[l] = d.z(); b.d2[l] = d.squaredNorm();
-                b.ri[l] = ri; b.rj[l] = rj; b.mi[l] = mi; b.mj[l] = mj; b.ii[l] = Ii; b.ij[l] = Ij;
+                b.ri[l] = ri; b.rj[l] = rj; b.mi[l] = mi; b.mj[l] = mj; b.ii[l] = 1 / Ii; b.ij[l] = 1 / Ij;
                 b.vx[l] = vrel.x(); b.vy[l] = vrel.y(); b.vz[l] = vrel.z();
                 b.wix[l] = wi.x(); b.wiy[l] = wi.y(); b.wiz[l] = wi.z();
                 b.wjx[l] = wj.x(); b.wjy[l] = wj.y(); b.wjz[l] = wj.z();
@@ -329,7 +329,7 @@ TEST(PairBatch, MatchesTheScalarLawInEveryInstructionSet) {
                 EXPECT_LT((Vec3(b.tix[l], b.tiy[l], b.tiz[l]) - r.c.torque_i).norm(), 1e-9 * ts);
                 EXPECT_LT((Vec3(b.tjx[l], b.tjy[l], b.tjz[l]) - r.c.torque_j).norm(), 1e-9 * ts);
                 if (tang) EXPECT_LT((Vec3(b.hx[l], b.hy[l], b.hz[l]) - r.h).norm(), 1e-9 * (r.h.norm() + 1e-30));
-                EXPECT_NEAR(b.ov[l], r.ov, 1e-12);
+                EXPECT_NEAR(b.delta[l] / std::min(b.ri[l], b.rj[l]), r.ov, 1e-12);
             }
             // The sample covers both sides of the Coulomb limit.
             if (tang) {

@@ -133,7 +133,7 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
                     c1[a] = g.coord(xi[a] + reach, a);
                 }
             }
-            row.clear();
+            std::size_t nrow = 0;
             for (int zz = c0[2]; zz <= c1[2]; ++zz) {
                 int z = zz, sz = 0;
                 if (dom.periodic[2]) { if (z < 0) { z += g.n[2]; sz = -1; } else if (z >= g.n[2]) { z -= g.n[2]; sz = 1; } }
@@ -145,16 +145,20 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
                     auto scan = [&](int x0, int x1, int sx) {
                         const std::uint8_t code = std::uint8_t((sx + 1) + 3 * (sy + 1) + 9 * (sz + 1));
                         const Vec3 shift = periodic ? image_shift(code, L) : Vec3::Zero();
-                        const Index qe = START[g.index(x1, y, z) + 1];
-                        for (Index q = START[g.index(x0, y, z)]; q < qe; ++q) {
+                        const Index qb = START[g.index(x0, y, z)], qe = START[g.index(x1, y, z) + 1];
+                        if (row.size() < nrow + (qe - qb)) row.resize(2 * (nrow + (qe - qb)));
+                        auto* R = row.data();
+                        for (Index q = qb; q < qe; ++q) {
                             const Index j = ITEMS[q];
                             const double rj = RAD[j];
                             const double cut = ri + rj + skin;
-                            // Owner test and distance test combined without branches (the owner
-                            // test is a coin flip the branch predictor cannot learn).
+                            // Owner test and distance test without branches (both are coin
+                            // flips the branch predictor cannot learn): every candidate is
+                            // written, the next one overwrites it unless it is kept.
                             const bool own = (rj < ri) | ((rj == ri) & (j > Index(i)));
                             const bool near = (X[j] + shift - xi).squaredNorm() < cut * cut;
-                            if (own & near) row.emplace_back(j, code);
+                            R[nrow] = {j, code};
+                            nrow += std::size_t(own & near);
                         }
                     };
                     if (!dom.periodic[0]) {
@@ -168,11 +172,12 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
                     }
                 }
             }
-            std::sort(row.begin(), row.end());
-            out.offset[i + 1] = Index(row.size());
-            for (auto& [j, code] : row) {
-                J.push_back(j);
-                if (periodic) IMG.push_back(code);
+            // Ascending partners (memory order); the cell scan mostly gives them so already.
+            if (!std::is_sorted(row.begin(), row.begin() + std::ptrdiff_t(nrow))) std::sort(row.begin(), row.begin() + std::ptrdiff_t(nrow));
+            out.offset[i + 1] = Index(nrow);
+            for (std::size_t r = 0; r < nrow; ++r) {
+                J.push_back(row[r].first);
+                if (periodic) IMG.push_back(row[r].second);
             }
         }
     });

@@ -314,7 +314,7 @@ void Simulation::force_pass() {
         const Vec3* W = p_.w.data();
         const double* R = p_.radius.data();
         const double* M = p_.mass.data();
-        const double* I = p_.inertia.data();
+        const double* IINV = p_.inv_inertia.data();
         const auto* MAT = p_.material.data();
         const Index* J = pairs_.j.data();
         const Index* OFF = pairs_.offset.data();
@@ -338,15 +338,16 @@ void Simulation::force_pass() {
                     ghosts.push_back(Ghost{j, -f, tj, fm});
                 }
                 if constexpr (Tang) H[B.k[l]] = Vec3(B.hx[l], B.hy[l], B.hz[l]);
-                const double ov = B.ov[l];
-                if (ov > maxov) { maxov = ov; maxat = B.ri[l] < B.rj[l] ? i : j; }
+                // The largest overlap over the smaller radius: a division only when it grows.
+                const double rmin = std::min(B.ri[l], B.rj[l]);
+                if (B.delta[l] > maxov * rmin) { maxov = B.delta[l] / rmin; maxat = B.ri[l] < B.rj[l] ? i : j; }
             }
             ncont += std::size_t(B.n);
             B.n = 0;
         };
         for (std::size_t i = b; i < e; ++i) {
             const Vec3 xi = X[i], vi = V[i], wi = W[i];
-            const double ri = R[i], mi = M[i], ii = I[i];
+            const double ri = R[i], mi = M[i], ii = IINV[i];
             const std::size_t row = std::size_t(MAT[i]) * nm;
             for (Index k0 = OFF[i], kend = OFF[i + 1]; k0 < kend; k0 += PairBatch::kChunk) {
                 const Index k1 = std::min<Index>(k0 + PairBatch::kChunk, kend);
@@ -384,7 +385,7 @@ void Simulation::force_pass() {
                 for (int m = B.n; m < l; ++m) {
                     const Index j = B.j[m];
                     B.i[m] = Index(i);
-                    B.ri[m] = ri; B.mi[m] = mi; B.mj[m] = M[j]; B.ii[m] = ii; B.ij[m] = I[j];
+                    B.ri[m] = ri; B.mi[m] = mi; B.mj[m] = M[j]; B.ii[m] = ii; B.ij[m] = IINV[j];
                     const Vec3 vr = vi - V[j];
                     B.vx[m] = vr.x(); B.vy[m] = vr.y(); B.vz[m] = vr.z();
                     const Vec3& wj = W[j];

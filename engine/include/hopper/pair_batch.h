@@ -23,19 +23,19 @@ struct alignas(64) PairBatch {
     int n = 0;
     // Bookkeeping (not touched by the kernel).
     std::uint32_t i[kLanes], j[kLanes], k[kLanes];
-    // Inputs: d = x_j - x_i (unit: m), its squared length, radii, masses, moments of inertia,
-    // v_i - v_j, angular velocities, tangential spring, pair constants.
+    // Inputs: d = x_j - x_i (unit: m), its squared length, radii, masses, inverse moments of
+    // inertia, v_i - v_j, angular velocities, tangential spring, pair constants.
     double dx[kLanes], dy[kLanes], dz[kLanes], d2[kLanes];
     double ri[kLanes], rj[kLanes], mi[kLanes], mj[kLanes], ii[kLanes], ij[kLanes];
     double vx[kLanes], vy[kLanes], vz[kLanes];
     double wix[kLanes], wiy[kLanes], wiz[kLanes], wjx[kLanes], wjy[kLanes], wjz[kLanes];
     double hx[kLanes], hy[kLanes], hz[kLanes];
     double ys[kLanes], gs[kLanes], damp[kLanes], mus[kLanes], mur[kLanes], ton[kLanes];
-    // Outputs: force on i (j gets the opposite), torques, overlap over the smaller radius. The
-    // spring is written back into hx, hy, hz.
+    // Outputs: force on i (j gets the opposite), torques, overlap (unit: m). The spring is
+    // written back into hx, hy, hz.
     double fx[kLanes], fy[kLanes], fz[kLanes];
     double tix[kLanes], tiy[kLanes], tiz[kLanes], tjx[kLanes], tjy[kLanes], tjz[kLanes];
-    double ov[kLanes];
+    double delta[kLanes];
 };
 
 /// Evaluates the batch in place. Tang: tangential spring with history; Roll: rolling torque;
@@ -113,17 +113,18 @@ template <bool Tang, bool Roll, bool Clamp>
             const double wn = std::sqrt(rx * rx + ry * ry + rz * rz);
             const double mur = b.mur[l];
             const double mi = mur * fn_abs * ri, mj = mur * fn_abs * rj;
-            const double rate = dt * (mi / b.ii[l] + mj / b.ij[l]);
+            const double rate = dt * (mi * b.ii[l] + mj * b.ij[l]);
             const bool on = wn > 0 && mur > 0;
-            const double scale = rate > wn ? wn / (rate > kTiny ? rate : kTiny) : 1.0;
-            const double a = on ? scale / (wn > kTiny ? wn : kTiny) : 0.0;
+            // scale / wn with scale = min(1, wn / rate): one division, 1 / max(rate, wn).
+            const double big = rate > wn ? rate : wn;
+            const double a = on ? 1.0 / (big > kTiny ? big : kTiny) : 0.0;
             tix -= a * mi * rx; tiy -= a * mi * ry; tiz -= a * mi * rz;
             tjx += a * mj * rx; tjy += a * mj * ry; tjz += a * mj * rz;
         }
         b.fx[l] = fx; b.fy[l] = fy; b.fz[l] = fz;
         b.tix[l] = tix; b.tiy[l] = tiy; b.tiz[l] = tiz;
         b.tjx[l] = tjx; b.tjy[l] = tjy; b.tjz[l] = tjz;
-        b.ov[l] = delta / (ri < rj ? ri : rj);
+        b.delta[l] = delta;
     }
 }
 
