@@ -12,9 +12,11 @@ set(HOPPER_ENGINE_SOURCES
 add_library(engine ${HOPPER_ENGINE_SOURCES})
 target_include_directories(engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(engine PUBLIC Eigen3::Eigen Threads::Threads)
-# The batched contact kernel's square roots become SIMD instructions only when sqrt need not set
-# errno (nothing in the engine reads errno).
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/pair_batch.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno")
+# The batched contact kernel becomes SIMD code only when sqrt need not set errno and a division
+# or square root may be evaluated on lanes whose result a select then discards (neither changes a
+# single result: nothing reads errno or the floating-point exception flags). Check with
+# -fopt-info-vec: every variant's lane loop is vectorised for baseline x86-64, AVX2 and AVX-512.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/pair_batch.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math")
 
 # Scene files (TOML) and the parameter records behind them.
 find_package(tomlplusplus REQUIRED)

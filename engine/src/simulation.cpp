@@ -212,9 +212,31 @@ void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old) {
     pairs_ = std::move(fresh);
     wlist_ = std::move(wfresh);
     x_at_build_ = p_.x;
+    balance_rows();
     need_rebuild_ = false;
     ++prof_.rebuilds;
     prof_.t_neighbor += seconds_since(t0);
+}
+
+void Simulation::balance_rows() {
+    // Blocks of rows of about equal work for the force passes: a particle costs about two pair
+    // checks (zeroing, gravity, the kick), a wall candidate two. Blocks by particle count
+    // alone leave one thread waiting where the other has the dense bed and the walls.
+    const std::size_t N = p_.size();
+    const int T = pool_->serial(N) ? 1 : pool_->size();
+    split_.assign(std::size_t(T) + 1, N);
+    split_[0] = 0;
+    if (T == 1 || pairs_.offset.size() != N + 1 || wlist_.offset.size() != N + 1) {
+        for (int t = 1; t < T; ++t) split_[t] = pool_->block(N, t).first;
+        return;
+    }
+    const double total = 2.0 * double(N) + double(pairs_.pairs()) + 2.0 * double(wlist_.entries());
+    double acc = 0;
+    int t = 1;
+    for (std::size_t i = 0; i < N && t < T; ++i) {
+        acc += 2.0 + double(pairs_.offset[i + 1] - pairs_.offset[i]) + 2.0 * double(wlist_.offset[i + 1] - wlist_.offset[i]);
+        while (t < T && acc * T >= total * t) split_[t++] = i + 1;
+    }
 }
 
 void Simulation::remove_particles(const std::vector<char>& keep) {
@@ -283,7 +305,8 @@ void Simulation::force_pass() {
 
     const auto t0 = Clock::now();
     const PairBatchFn kernel = batch_fn_;
-    pool_->parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
+    if (split_.size() != std::size_t(nbuf) + 1 || split_.back() != N) balance_rows();
+    for_rows(N, [&](std::size_t b, std::size_t e, int tid) {
         // Each thread owns the rows [b, e): it writes the forces of its own particles directly
         // and keeps what it adds to other threads' particles as ghosts, applied by their owner
         // after the pass in thread order (race-free, and deterministic for a thread count).
@@ -412,7 +435,7 @@ void Simulation::force_pass() {
     const bool kick = kick_;
     const double half = 0.5 * dt;
     thread_nonfinite_.assign(nbuf, 0);
-    pool_->parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
+    for_rows(N, [&](std::size_t b, std::size_t e, int tid) {
         double maxov = 0;
         Index maxat = 0;
         std::size_t ncont = 0;

@@ -11,6 +11,7 @@
 // get the baseline build.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -65,7 +66,7 @@ template <bool Tang, bool Roll, bool Clamp>
         const double vn = vx * nx + vy * ny + vz * nz;
         const double gn = b.damp[l] * std::sqrt(sn * meff);
         double fn = fn_el + gn * vn;
-        if constexpr (Clamp) fn = fn > 0 ? fn : 0.0;
+        if constexpr (Clamp) fn = std::max(fn, 0.0);
         const double fn_abs = std::fabs(fn);
         double fx = -fn * nx, fy = -fn * ny, fz = -fn * nz;
         double tix = 0, tiy = 0, tiz = 0, tjx = 0, tjy = 0, tjz = 0;
@@ -86,7 +87,11 @@ template <bool Tang, bool Roll, bool Clamp>
             const double sn_ = sx * nx + sy * ny + sz * nz;
             sx -= sn_ * nx; sy -= sn_ * ny; sz -= sn_ * nz;
             const double p2 = sx * sx + sy * sy + sz * sz;
-            const double keep = p2 > 0 ? std::sqrt(s2 / (p2 > 0 ? p2 : 1.0)) : 1.0;
+            // Square roots and divisions unconditional on arguments bounded by max(), selects
+            // after: a division behind a branch "could trap" and keeps GCC from vectorising
+            // the loop where the instruction set has no masked division (AVX2, SSE2).
+            const double keep_r = std::sqrt(s2 / std::max(p2, kTiny));
+            const double keep = p2 > 0 ? keep_r : 1.0;
             sx = sx * keep + vtx * dt; sy = sy * keep + vty * dt; sz = sz * keep + vtz * dt;
             const double st = 8.0 * b.gs[l] * sqrt_rd;
             const double gt = gn * b.ton[l];
@@ -94,7 +99,8 @@ template <bool Tang, bool Roll, bool Clamp>
             const double ft2 = ftx * ftx + fty * fty + ftz * ftz;
             const double limit = b.mus[l] * fn_abs;
             const bool slide = ft2 > limit * limit;
-            const double cap = slide ? limit / std::sqrt(ft2 > kTiny ? ft2 : kTiny) : 1.0;
+            const double cap_r = limit / std::sqrt(std::max(ft2, kTiny));
+            const double cap = slide ? cap_r : 1.0;
             ftx *= cap; fty *= cap; ftz *= cap;
             const double ist = 1.0 / st;
             sx = slide ? -(ftx + gt * vtx) * ist : sx;
@@ -114,10 +120,11 @@ template <bool Tang, bool Roll, bool Clamp>
             const double mur = b.mur[l];
             const double mi = mur * fn_abs * ri, mj = mur * fn_abs * rj;
             const double rate = dt * (mi * b.ii[l] + mj * b.ij[l]);
-            const bool on = wn > 0 && mur > 0;
+            const bool on = (wn > 0) & (mur > 0);
             // scale / wn with scale = min(1, wn / rate): one division, 1 / max(rate, wn).
-            const double big = rate > wn ? rate : wn;
-            const double a = on ? 1.0 / (big > kTiny ? big : kTiny) : 0.0;
+            const double big = std::max(rate, wn);
+            const double a_r = 1.0 / std::max(big, kTiny);
+            const double a = on ? a_r : 0.0;
             tix -= a * mi * rx; tiy -= a * mi * ry; tiz -= a * mi * rz;
             tjx += a * mj * rx; tjy += a * mj * ry; tjz += a * mj * rz;
         }
