@@ -109,3 +109,42 @@ TEST(Neighbor, HistorySurvivesRebuildAndRemoval) {
     EXPECT_EQ(a.particles().x[2], b.particles().x[1]);
     EXPECT_EQ(a.particles().w[2], b.particles().w[1]);
 }
+
+// remove_particles compacts the lists in place (no rebuild) when they are valid. The survivors'
+// touching pairs are the same, in the same order, as after a rebuild, so the trajectories must be
+// bitwise equal to those of a run that rebuilds at the removal (one thread, fewer particles than
+// the spatial re-sort threshold, so that a rebuild keeps the particle order).
+TEST(Neighbor, RemovalCompactsTheListsExactlyLikeARebuild) {
+    const auto glass = material(1e8, 0.25, 2460);
+    auto model = bare_model(glass, 1e-6);
+    model.particle_particle = {0.5, 0.6, 0.01};
+    model.gravity = Vec3(0, 0, -9.81);
+    hopper::Particles p;
+    std::uint64_t id = 0;
+    for (int x = 0; x < 5; ++x)
+        for (int y = 0; y < 5; ++y)
+            for (int z = 0; z < 5; ++z) {
+                const double s = 0.00498;  // 0.02 mm overlaps: every neighbour touches
+                const Vec3 v(0.02 * std::sin(1.3 * double(id)), 0.02 * std::cos(0.7 * double(id)), 0.01 * std::sin(2.1 * double(id)));
+                p.add(Vec3(x * s, y * s, z * s), v, Vec3::Zero(), 0.005, glass.density, 0, id++);
+            }
+    hopper::Simulation a(model, p), b(model, p);
+    std::size_t removed = 0, contacts = 0;
+    for (int s = 0; s < 120; ++s) {
+        if (s == 60) contacts = a.contacts();
+        if (s == 20 || s == 21 || s == 50) {
+            std::vector<char> keep(a.particles().size(), 1);
+            for (std::size_t i = 0; i < keep.size(); i += 7) keep[i] = 0;
+            for (char k : keep) removed += k ? 0 : 1;
+            a.remove_particles(keep);  // lists valid: compacted
+            b.invalidate_lists();
+            b.remove_particles(keep);  // lists invalid: rebuilt
+        }
+        ASSERT_EQ(a.step(), hopper::StepStatus::ok);
+        ASSERT_EQ(b.step(), hopper::StepStatus::ok);
+    }
+    EXPECT_EQ(a.particles().size(), 125u - removed);
+    EXPECT_GT(contacts, 100u);  // the removals happened inside a touching packing
+    EXPECT_LT(a.profile().rebuilds, b.profile().rebuilds);
+    EXPECT_EQ(a.state_hash(), b.state_hash());
+}

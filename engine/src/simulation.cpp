@@ -251,11 +251,61 @@ void Simulation::remove_particles(const std::vector<char>& keep) {
         e_low_ -= gone;
     }
     auto old_to_new = p_.compact(keep);
-    std::vector<std::int64_t> new_to_old(p_.size());
-    for (std::size_t i = 0; i < Nold; ++i)
-        if (old_to_new[i] >= 0) new_to_old[old_to_new[i]] = std::int64_t(i);
-    // Rebuild now so that the history follows the surviving particles.
-    rebuild(new_to_old);
+    if (need_rebuild_ || pairs_.offset.size() != Nold + 1 || wlist_.offset.size() != Nold + 1 || x_at_build_.size() != Nold) {
+        std::vector<std::int64_t> new_to_old(p_.size());
+        for (std::size_t i = 0; i < Nold; ++i)
+            if (old_to_new[i] >= 0) new_to_old[old_to_new[i]] = std::int64_t(i);
+        rebuild(new_to_old);  // the history follows the surviving particles
+        return;
+    }
+    // The lists stay valid for the survivors (their skin is untouched): drop the rows and the
+    // pairs of the removed particles and renumber, in place, instead of a rebuild (a discharge
+    // removes a few particles every few dozen steps).
+    const auto t0 = Clock::now();
+    const bool tang = !pairs_.hist.empty(), per = !pairs_.image.empty();
+    std::size_t w = 0, row = 0;
+    for (std::size_t i = 0; i < Nold; ++i) {
+        const Index kb = pairs_.offset[i], ke = pairs_.offset[i + 1];
+        if (!keep[i]) continue;
+        pairs_.offset[row] = Index(w);
+        for (Index k = kb; k < ke; ++k) {
+            const Index j = pairs_.j[k];
+            if (!keep[j]) continue;
+            pairs_.j[w] = Index(old_to_new[j]);
+            if (tang) pairs_.hist[w] = pairs_.hist[k];
+            if (per) pairs_.image[w] = pairs_.image[k];
+            ++w;
+        }
+        x_at_build_[row] = x_at_build_[i];
+        ++row;
+    }
+    pairs_.offset[row] = Index(w);
+    pairs_.offset.resize(row + 1);
+    pairs_.j.resize(w);
+    if (tang) pairs_.hist.resize(w);
+    if (per) pairs_.image.resize(w);
+    x_at_build_.resize(row);
+    const bool wtang = !wlist_.hist.empty();
+    w = 0;
+    row = 0;
+    for (std::size_t i = 0; i < Nold; ++i) {
+        const Index kb = wlist_.offset[i], ke = wlist_.offset[i + 1];
+        if (!keep[i]) continue;
+        wlist_.offset[row] = Index(w);
+        for (Index k = kb; k < ke; ++k, ++w) {
+            wlist_.wall[w] = wlist_.wall[k];
+            wlist_.elem[w] = wlist_.elem[k];
+            if (wtang) wlist_.hist[w] = wlist_.hist[k];
+        }
+        ++row;
+    }
+    wlist_.offset[row] = Index(w);
+    wlist_.offset.resize(row + 1);
+    wlist_.wall.resize(w);
+    wlist_.elem.resize(w);
+    if (wtang) wlist_.hist.resize(w);
+    balance_rows();
+    prof_.t_neighbor += seconds_since(t0);
 }
 
 void Simulation::open_gate(const std::string& name) {
