@@ -842,6 +842,7 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
     n_contacts_ = contacts;
     max_overlap_at_ = Index(at);
     report_ = StepReport{};
+    balance_rows();  // the row blocks follow the lists (the uninterrupted run set them from the same lists)
     return "";
 }
 
