@@ -168,6 +168,8 @@ int time_discharge(hopper::HopperRun& run, const BenchOptions& opt) {
     const auto settled = run.results();
     const hopper::StepProfile before = run.sim().profile();
     const std::size_t n0 = run.sim().particles().size();
+    double bed_mass0 = 0;
+    for (double m : run.sim().particles().mass) bed_mass0 += m;
     std::uint64_t particle_steps = 0;
     std::size_t max_bytes = 0;
     const auto t0 = std::chrono::steady_clock::now();
@@ -188,7 +190,8 @@ int time_discharge(hopper::HopperRun& run, const BenchOptions& opt) {
     const double mean_particles = double(particle_steps) / double(std::max<long long>(1, done));
     const double bpp = double(max_bytes) / double(n0);
     std::printf("scene                  %s\n", opt.scene.c_str());
-    std::printf("particles              %zu at the start of the timed discharge (bed %.4f m)\n", n0, settled.bed_height);
+    std::printf("particles              %zu at the start of the timed discharge (bed %.4f m, %.3f kg)\n", n0, settled.bed_height,
+                bed_mass0);
     std::printf("threads                %d\n", run.sim().threads());
     std::printf("steps                  %lld (dt %.3g s, %.3f s simulated)\n", done, run.sim().model().dt, done * run.sim().model().dt);
     std::printf("wall time              %.3f s\n", wall);
@@ -211,6 +214,7 @@ int time_discharge(hopper::HopperRun& run, const BenchOptions& opt) {
         j["sets"] = opt.sets;
         j["ns_per_particle_step"] = ns;
         j["particles"] = n0;
+        j["bed_mass_kg"] = bed_mass0;
         j["mean_particles"] = mean_particles;
         j["steps"] = done;
         j["threads"] = run.sim().threads();
