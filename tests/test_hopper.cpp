@@ -115,3 +115,69 @@ TEST(Hopper, ShortFillIsToppedUpInBatches) {
     EXPECT_NE(run->log().find("added a batch"), std::string::npos) << run->log();
     EXPECT_NEAR(r.bed_height, l.scene.fill.bed_height, 0.006) << run->log();
 }
+
+// The batched fill (fill.batch_height): several batches, each placed without overlaps just
+// above the bed once the last has landed; the bed settles at the target with about the count of
+// the one-batch fill, and the largest overlap during the fill (large particles landing on small
+// ones) is smaller than after the one-batch fill's fall from a loose column twice as tall.
+TEST(Hopper, BatchedFillLandsGently) {
+    auto one = load_ci_small();
+    auto a = make_run(one);
+    while (a->phase() == HopperRun::Phase::filling) ASSERT_EQ(a->advance(), StepStatus::ok);
+    EXPECT_EQ(a->batches(), 1) << a->log();
+
+    auto l = load_ci_small({"fill.batch_height=0.04"});
+    auto run = make_run(l);
+    run->sim().refresh_forces();
+    EXPECT_EQ(run->sim().max_overlap_ratio(), 0.0) << "the first batch is placed without overlaps";
+    double zmax = 0;
+    for (std::size_t i = 0; i < run->sim().particles().size(); ++i)
+        zmax = std::max(zmax, run->sim().particles().x[i].z() + run->sim().particles().radius[i]);
+    EXPECT_LE(zmax, 0.04 + 1e-12) << "the first batch's region is at most fill.batch_height tall";
+    int batches = run->batches();
+    std::size_t count = run->sim().particles().size();
+    while (run->phase() == HopperRun::Phase::filling) {
+        ASSERT_EQ(run->advance(), StepStatus::ok) << run->log();
+        if (run->batches() != batches) {
+            // Just placed: the new particles touch nothing (the bed's own contacts stay small).
+            EXPECT_GT(run->sim().particles().size(), count);
+            EXPECT_LT(run->sim().max_overlap_ratio(), 0.02) << "batch " << run->batches() << "\n" << run->log();
+            batches = run->batches();
+        }
+        count = run->sim().particles().size();
+    }
+    EXPECT_GE(run->batches(), 3) << run->log();
+    const auto r = run->results(), ra = a->results();
+    EXPECT_NEAR(r.bed_height, l.scene.fill.bed_height, 0.006) << run->log();
+    EXPECT_GT(r.packing_fraction, 0.5);
+    EXPECT_LT(r.packing_fraction, 0.66);
+    EXPECT_NEAR(double(r.particles_filled), double(ra.particles_filled), 0.05 * double(ra.particles_filled))
+        << "about the count of the one-batch fill";
+    const auto& p = run->sim().particles();
+    double ke = 0;
+    for (std::size_t i = 0; i < p.size(); ++i) ke += 0.5 * p.mass[i] * p.v[i].squaredNorm();
+    EXPECT_LT(ke / double(p.size()), 2 * l.scene.fill.ke_threshold) << "the bed is at rest when the outlet opens";
+    EXPECT_GT(run->fill_peak_overlap(), 0.0);
+    EXPECT_LT(run->fill_peak_overlap(), 0.8 * a->fill_peak_overlap()) << "the batches land more gently";
+    std::printf("[measured] ci-small fill: one batch %zu particles, peak overlap %.4f, fill %.3f s; %d batches of at most "
+                "0.04 m: %zu particles, peak overlap %.4f, fill %.3f s\n",
+                ra.particles_filled, a->fill_peak_overlap(), ra.fill_time, run->batches(), r.particles_filled,
+                run->fill_peak_overlap(), r.fill_time);
+    // The same seed, the same batched fill.
+    auto again = make_run(l);
+    EXPECT_EQ(again->sim().state_hash(), make_run(l)->sim().state_hash());
+}
+
+TEST(Hopper, BatchHeightOutOfRangeIsRefused) {
+    const std::string path = std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/ci-small.toml";
+    for (const char* bad : {"fill.batch_height=0.01", "fill.batch_height=-0.1"}) {
+        auto r = load_scene(path, {bad});
+        ASSERT_TRUE(std::holds_alternative<SceneError>(r)) << bad;
+        const auto& m = std::get<SceneError>(r).message;
+        EXPECT_NE(m.find("fill.batch_height"), std::string::npos) << m;
+        std::printf("[error] %s: %s\n", bad, m.c_str());
+    }
+    EXPECT_NE(std::get<SceneError>(load_scene(path, {"fill.batch_height=0.01"})).message.find("0.04"), std::string::npos);
+    EXPECT_TRUE(std::holds_alternative<Scene>(load_scene(path, {"fill.batch_height=0.04"})));
+    EXPECT_TRUE(std::holds_alternative<Scene>(load_scene(path, {"fill.batch_height=0"})));
+}

@@ -257,6 +257,35 @@ TEST(Io, ResumedRunMatchesUninterruptedBitForBit) {
     fs::remove_all(dir);
 }
 
+// The batched fill (fill.batch_height) resumes bit for bit from a checkpoint written while a
+// batch is falling: the batches still to place, the release clock and the generator come back.
+TEST(Io, BatchedFillResumesBitForBit) {
+    const std::vector<std::string> sets = {"fill.batch_height=0.04"};
+    auto a = make(sets);
+    auto& sa = a.sim();
+    // Checkpoint while batch 2 falls (a fresh run's own state is that of batch 1).
+    while (a.hopper->batches() < 2) ASSERT_EQ(a.hopper->advance(), hopper::StepStatus::ok);
+    const std::uint64_t k1 = sa.steps() + 500;
+    while (sa.steps() < k1) ASSERT_EQ(a.hopper->advance(), hopper::StepStatus::ok);
+    ASSERT_EQ(a.hopper->batches(), 2);
+    hopper::Archive ar;
+    a.hopper->save(ar);
+    const std::string log_at_save = a.hopper->log();
+    // On past the release of batch 3 (after the checkpoint).
+    while (a.hopper->batches() < 3) ASSERT_EQ(a.hopper->advance(), hopper::StepStatus::ok) << a.hopper->log();
+    const std::uint64_t end = sa.steps() + 500;
+    while (sa.steps() < end) ASSERT_EQ(a.hopper->advance(), hopper::StepStatus::ok);
+    auto b = make(sets);
+    ASSERT_EQ(b.hopper->load(ar), "");
+    EXPECT_EQ(b.hopper->log(), log_at_save);
+    while (b.sim().steps() < end) ASSERT_EQ(b.hopper->advance(), hopper::StepStatus::ok);
+    EXPECT_EQ(b.hopper->batches(), a.hopper->batches());
+    EXPECT_EQ(b.sim().particles().id, sa.particles().id);
+    EXPECT_EQ(b.sim().state_hash(), sa.state_hash());
+    EXPECT_EQ(b.hopper->log(), a.hopper->log());
+    EXPECT_EQ(b.hopper->fill_peak_overlap(), a.hopper->fill_peak_overlap());
+}
+
 TEST(Io, SigintWritesCheckpointAndResumeMatchesUninterrupted) {
     const std::vector<std::string> sets = {"--set", "discharge.max_time=0.25", "--set", "output.checkpoint_every=0",
                                            "--set", "output.analyze=false", "--threads", "2", "--quiet"};

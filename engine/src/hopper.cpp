@@ -79,6 +79,25 @@ HopperRun::HopperRun(const Model& base, const HopperSpec& hopper, const PsdSpec&
         solid = double(fill_.count) * sphere_volume(psd_.mean_diameter) * (1 + 3 * psd_.sigma_over_mu * psd_.sigma_over_mu);
     }
     const double region = solid / fill_.placement_packing / (kPi * R * R);
+    if (fill_.batch_height > 0) {
+        // Batched fill: the whole fill's solid volume (or count) is placed batch by batch, each
+        // in a region at most batch_height tall just above the bed; the first one from the outlet.
+        fill_left_ = target_h > 0 ? solid : double(fill_.count);
+        // The cylinder: room for the settled bed plus a batch region above it, and splash.
+        const double r0 = 0.5 * hopper_.outlet_diameter;
+        const double v_cone = kPi / 3.0 * hc * (R * R + R * r0 + r0 * r0);
+        const double bed = target_h > 0 ? target_h
+                                        : (solid / fill_.packing_guess > v_cone ? hc + (solid / fill_.packing_guess - v_cone) / (kPi * R * R)
+                                                                                : hc * std::cbrt(solid / fill_.packing_guess / v_cone));
+        top_ = hopper_.cylinder_top > 0 ? hopper_.cylinder_top
+                                        : std::max({0.6, 1.3 * bed + 0.1, 1.5 * (bed + fill_.batch_height) + 0.1});
+        Particles P;
+        place_batch(0.0, P);
+        auto walls = hopper_walls(hopper_, top_);
+        model.walls.insert(model.walls.begin(), walls.begin(), walls.end());
+        sim_ = std::make_unique<Simulation>(std::move(model), std::move(P));
+        return;
+    }
     // First batch: by volume for a bed height, by count otherwise.
     std::vector<double> d;
     if (target_h > 0) {
@@ -102,16 +121,91 @@ HopperRun::HopperRun(const Model& base, const HopperSpec& hopper, const PsdSpec&
     sim_ = std::make_unique<Simulation>(std::move(model), std::move(P));
 }
 
-double HopperRun::place(const std::vector<double>& d, double z_lo, double z_hi, double z_cap, Particles& P) {
+double HopperRun::hopper_volume(double z0, double z1) const {
+    const double R = 0.5 * hopper_.cylinder_diameter, r0 = 0.5 * hopper_.outlet_diameter, hc = hopper_.cone_height();
+    const double tan_a = std::tan(deg2rad(hopper_.cone_angle_deg));
+    auto below = [&](double z) {  // volume from the outlet plane up to z
+        z = std::max(z, 0.0);
+        const double zc = std::min(z, hc), r = r0 + zc * tan_a;
+        return kPi / 3.0 * zc * (r0 * r0 + r0 * r + r * r) + kPi * R * R * std::max(0.0, z - hc);
+    };
+    return below(z1) - below(z0);
+}
+
+void HopperRun::place_batch(double z_lo, Particles& P) {
+    const double h = fill_.batch_height;
+    const bool by_volume = fill_.bed_height > 0;
+    const double room = fill_.placement_packing * hopper_volume(z_lo, z_lo + h);
+    std::vector<double> d;
+    double acc = 0;
+    // By volume: what fits, at most what is left; by count: the same, at most the count left.
+    const double want = by_volume ? std::min(room, fill_left_) : room;
+    while (acc < want && !(!by_volume && double(d.size()) >= fill_left_)) {
+        for (double x : sample_psd(psd_, 256, rng_)) {
+            if (acc >= want || (!by_volume && double(d.size()) >= fill_left_)) break;
+            d.push_back(x);
+            acc += sphere_volume(x);
+        }
+    }
+    if (d.empty()) { fill_left_ = 0; return; }
+    std::sort(d.begin(), d.end(), std::greater<>());
+    const std::size_t before = P.size();
+    const double z_hi = std::min(z_lo + std::max(h, 2 * d.front()), top_ - d.front());
+    place(d, z_lo, z_hi, z_hi, P, true);
+    double placed = 0, mass = 0;
+    for (std::size_t i = before; i < P.size(); ++i) {
+        placed += sphere_volume(2 * P.radius[i]);
+        mass += P.mass[i];
+    }
+    fill_left_ = by_volume ? fill_left_ - placed : fill_left_ - double(P.size() - before);
+    // Below the volume of a mean particle (or less than one particle) nothing is left.
+    if (fill_left_ < (by_volume ? sphere_volume(psd_.mean_diameter) : 0.5)) fill_left_ = 0;
+    batch_time_ = sim_ ? sim_->time() : 0.0;
+    batch_mass_ = mass;
+    const double g = sim_ ? sim_->model().gravity.norm() : 9.81;
+    batch_fall_ = std::sqrt(2 * std::max(z_hi - z_lo, 0.0) / std::max(g, 1e-12));
+}
+
+// The last batch has landed when (1) its top has had the time to fall freely onto the bed top it
+// was placed above, plus 20 ms, and (2) the kinetic energy of all particles is below 2 % of the
+// batch's mass falling batch_height (the rms speed of the batch below about a fifth of its impact
+// speed: what is left is the bed's rattle, not a falling batch). If (2) has not come by twice the
+// fall time plus 0.1 s, the batch is released anyway: the placement keeps clear of every particle,
+// and the bed is only ever rattling by then.
+bool HopperRun::batch_landed() const {
+    if (batch_mass_ <= 0) return true;  // a top-up round: the bed is at rest already
+    const double t = sim_->time() - batch_time_;
+    if (t < batch_fall_ + 0.02) return false;
+    if (t >= 2 * batch_fall_ + 0.1) return true;
+    const double g = sim_->model().gravity.norm();
+    const auto& p = sim_->particles();
+    double ke = 0;
+    for (std::size_t i = 0; i < p.size(); ++i)
+        ke += 0.5 * p.mass[i] * p.v[i].squaredNorm() + 0.5 * p.inertia[i] * p.w[i].squaredNorm();
+    return ke < 0.02 * batch_mass_ * g * fill_.batch_height;
+}
+
+double HopperRun::place(const std::vector<double>& d, double z_lo, double z_hi, double z_cap, Particles& P,
+                        bool avoid_existing) {
     const double R = 0.5 * hopper_.cylinder_diameter, hc = hopper_.cone_height();
     const double gap = 0.02 * psd_.mean_diameter;
     const double dmax = d.front();
     const std::size_t first = P.size();
     P.reserve(first + d.size());
-    const double cell = dmax + gap;
+    // Particles already there that could touch the region (the batched fill).
+    std::vector<Index> near;
+    double dcell = dmax;
+    if (avoid_existing)
+        for (std::size_t j = 0; j < first; ++j)
+            if (P.x[j].z() + P.radius[j] > z_lo - gap && P.x[j].z() - P.radius[j] < z_cap + gap) {
+                near.push_back(Index(j));
+                dcell = std::max(dcell, 2 * P.radius[j]);
+            }
+    const double cell = dcell + gap;
     std::unordered_map<std::int64_t, std::vector<Index>> grid;
     auto key = [&](int x, int y, int z) { return (std::int64_t(x + 512) << 42) | (std::int64_t(y + 512) << 21) | std::int64_t(z + 8); };
     auto cidx = [&](double v) { return int(std::floor(v / cell)); };
+    for (Index j : near) grid[key(cidx(P.x[j].x()), cidx(P.x[j].y()), cidx(P.x[j].z()))].push_back(j);
     std::uniform_real_distribution<double> u(0, 1);
     const double tan_a = std::tan(deg2rad(hopper_.cone_angle_deg)), cos_a = std::cos(deg2rad(hopper_.cone_angle_deg));
     const double r0 = 0.5 * hopper_.outlet_diameter;
@@ -316,9 +410,40 @@ StepStatus HopperRun::advance() {
     const std::uint64_t n = sim_->steps();
     const std::uint64_t check = std::max<std::uint64_t>(1, std::uint64_t(0.005 / sim_->model().dt));
     if (phase_ == Phase::filling) {
+        fill_peak_overlap_ = std::max(fill_peak_overlap_, sim_->max_overlap_ratio());
         if (n % 50 == 0) remove_out();
         if (report_.status != StepStatus::ok) return report_.status;
-        if (settled_time_ < 0 && n % check == 0 && sim_->time() > 0.05) {
+        if (fill_left_ > 0 && settled_time_ < 0 && n % check == 0) {
+            // Batched fill: the next batch once the last one has landed, just above the bed top
+            // (the 99th percentile of the particle tops; the placement keeps clear of the few
+            // particles above it).
+            if (sim_->time() > fill_.max_time) {
+                log_ += "fill: t = " + std::to_string(sim_->time()) + " s: fill.max_time reached with batches still to place: the fill stops here\n";
+                fill_left_ = 0;
+            } else if (batch_landed()) {
+                const auto& p = sim_->particles();
+                std::vector<double> tops;
+                tops.reserve(p.size());
+                for (std::size_t i = 0; i < p.size(); ++i) tops.push_back(p.x[i].z() + p.radius[i]);
+                double ztop = 0;
+                if (!tops.empty()) {
+                    const std::size_t k = std::size_t(0.99 * double(tops.size() - 1));
+                    std::nth_element(tops.begin(), tops.begin() + std::ptrdiff_t(k), tops.end());
+                    ztop = std::max(0.0, tops[k]);
+                }
+                const double waited = sim_->time() - batch_time_;
+                const bool topup = batch_mass_ <= 0;
+                place_batch(ztop + 0.02 * psd_.mean_diameter, sim_->mutable_particles());
+                sim_->refresh_forces();
+                std::ostringstream o;
+                o << "fill: t = " << sim_->time() << " s: "
+                  << (topup ? std::string("a top-up batch") : "the last batch landed (after " + std::to_string(waited) + " s)")
+                  << ", bed top " << ztop
+                  << " m, " << sim_->particles().size() << " particles, overlap now " << sim_->max_overlap_ratio()
+                  << ", peak so far " << fill_peak_overlap_ << (fill_left_ > 0 ? "" : "; the last batch") << "\n";
+                log_ += o.str();
+            }
+        } else if (settled_time_ < 0 && n % check == 0 && sim_->time() > 0.05) {
             const bool calm = settled() || sim_->time() > fill_.max_time;
             if (calm) {
                 double phi = 0;
@@ -336,6 +461,16 @@ StepStatus HopperRun::advance() {
                     cut_done_ = true;
                     o << "fill: t = " << sim_->time() << " s: bed " << h << " m, removed " << cut
                       << " particles above " << fill_.bed_height << " m\n";
+                } else if (fill_.batch_height > 0 && fill_.bed_height > 0 && !cut_done_ && h < fill_.bed_height - dm && topups_ < 4) {
+                    // Batched fill short of the target: the deficit, batch by batch as before.
+                    const double R = 0.5 * hopper_.cylinder_diameter;
+                    fill_left_ = phi * kPi * R * R * (fill_.bed_height - h) * 1.04;
+                    ++topups_;
+                    batch_time_ = sim_->time();
+                    batch_fall_ = 0;  // released at the next check: the bed is at rest
+                    batch_mass_ = 0;
+                    o << "fill: t = " << sim_->time() << " s: bed " << h << " m is short of " << fill_.bed_height
+                      << " m: more batches for the deficit\n";
                 } else if (fill_.bed_height > 0 && !cut_done_ && h < fill_.bed_height - dm && batches_ < 8) {
                     // Short of the target: another batch above the bed, sized by the deficit.
                     const double R = 0.5 * hopper_.cylinder_diameter;
@@ -367,7 +502,8 @@ StepStatus HopperRun::advance() {
                         return d;
                     }());
                     o << "fill: t = " << sim_->time() << " s: settled, " << sim_->particles().size()
-                      << " particles, bed height " << h << " m, packing fraction " << phi
+                      << " particles, bed height " << h << " m, packing fraction " << phi << ", peak overlap in the fill "
+                      << fill_peak_overlap_ << " (" << batches_ << (batches_ == 1 ? " batch)" : " batches)")
                       << (sim_->time() > fill_.max_time ? " (fill.max_time reached before the kinetic energy fell below fill.ke_threshold)" : "")
                       << "\n";
                 }
@@ -460,6 +596,7 @@ void HopperRun::save(Archive& ar) const {
     ar.put("hopper/series/remaining", rem);
     ar.put_text("hopper/log", log_);
     ar.put("hopper/outlet_closed", std::vector<double>{closed_ ? 1.0 : 0.0, closed_for_, closed_at_});  // the GUI's close
+    ar.put("hopper/batched", std::vector<double>{fill_left_, batch_time_, batch_fall_, batch_mass_, fill_peak_overlap_, double(topups_)});
 }
 
 std::string HopperRun::load(const Archive& ar) {
@@ -497,6 +634,15 @@ std::string HopperRun::load(const Archive& ar) {
         closed_ = closed[0] != 0;
         closed_for_ = closed[1];
         closed_at_ = closed[2];
+    }
+    // The batched fill's state (absent in checkpoints written before it: a one-batch fill).
+    std::vector<double> batched;
+    if (ar.get("hopper/batched", batched)) {
+        if (batched.size() != 6) return "the hopper entry 'hopper/batched' has the wrong size";
+        fill_left_ = batched[0]; batch_time_ = batched[1]; batch_fall_ = batched[2]; batch_mass_ = batched[3];
+        fill_peak_overlap_ = batched[4]; topups_ = int(batched[5]);
+    } else {
+        fill_left_ = 0; batch_time_ = 0; batch_fall_ = 0; batch_mass_ = 0; fill_peak_overlap_ = 0; topups_ = 0;
     }
     report_ = StepReport{};
     return "";

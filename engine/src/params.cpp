@@ -333,6 +333,11 @@ std::vector<ParamSpec> make_specs() {
           [](Scene& s) -> double& { return s.fill.packing_guess; });
     hreal("fill.placement_packing", "-", 0.05, 0.35, false, "Packing fraction of the random sequential placement region above the outlet.", "0.3",
           [](Scene& s) -> double& { return s.fill.placement_packing; });
+    hreal("fill.batch_height", "m", 0, 100, false,
+          "Batched fill: 0 places the whole fill in one loose column from the outlet up; > 0 places it in successive batches, "
+          "each in a loose region at most this tall just above the bed, the next released once the last has landed, so that "
+          "large particles land slowly (about sqrt(2 g h)) on small ones (docs/hopper.md). At least 2 psd.d_max when set.",
+          "0", [](Scene& s) -> double& { return s.fill.batch_height; });
     hreal("discharge.open_delay", "s", 0, 1e4, false, "Time between the settled bed and the opening of the outlet.", "0",
           [](Scene& s) -> double& { return s.discharge.open_delay; });
     {

@@ -223,6 +223,9 @@ std::variant<Scene, SceneError> load_impl(const std::string& text, const std::st
             return SceneError{"discharge.fit_from must be smaller than discharge.fit_to"};
         if (scene.fill.bed_height <= 0 && scene.fill.count <= 0)
             return SceneError{"a hopper scene needs fill.bed_height > 0 or fill.count > 0"};
+        if (scene.fill.batch_height > 0 && scene.fill.batch_height < 2 * ps.upper())
+            return SceneError{"fill.batch_height = " + std::to_string(scene.fill.batch_height) + " m is too low for the PSD: a batch region must hold two of the largest particles, so it must be 0 (one batch) or at least 2 psd.d_max = " +
+                              std::to_string(2 * ps.upper()) + " m; raise it (0.1-0.15 m for the seed's hopper) or set 0"};
         if (scene.hopper.outlet_diameter >= scene.hopper.cylinder_diameter)
             return SceneError{"hopper.outlet_diameter must be smaller than hopper.cylinder_diameter"};
     }
@@ -332,7 +335,10 @@ std::optional<SceneError> check_time_step(const Scene& scene, const std::vector<
         if (scene.dt_text == "auto") info.dt = 2e-5;
         return std::nullopt;
     }
-    const double rmin = *std::min_element(particles.radius.begin(), particles.radius.end());
+    double rmin = *std::min_element(particles.radius.begin(), particles.radius.end());
+    // The batched fill places later batches after the time step is set: the PSD's lower bound
+    // stands for the smallest particle any of them may bring.
+    if (scene.has_hopper && scene.fill.batch_height > 0) rmin = std::min(rmin, 0.5 * scene.psd.lower());
     double tr = 1e300;
     for (const auto& m : materials) tr = std::min(tr, rayleigh_time(rmin, m.density, m.youngs_modulus, m.poisson_ratio));
     info.rayleigh = tr;
@@ -342,6 +348,7 @@ std::optional<SceneError> check_time_step(const Scene& scene, const std::vector<
     double v = scene.impact_speed;
     if (v <= 0 && scene.has_hopper) {
         double h = scene.fill.bed_height > 0 ? scene.fill.bed_height : 0.1;
+        if (scene.fill.batch_height > 0) h = std::min(h, scene.fill.batch_height);  // batches fall at most that far
         v = std::sqrt(2 * scene.model.gravity.norm() * h);
     }
     if (v <= 0) for (const auto& pv : particles.v) v = std::max(v, 2 * pv.norm());

@@ -29,6 +29,11 @@ struct FillSpec {
     double max_time = 10;          ///< give up settling after this much simulated time (unit: s)
     double packing_guess = 0.6;    ///< packing fraction assumed to size the first batch (unit: -)
     double placement_packing = 0.3;///< packing of the random placement region (unit: -)
+    /// Batched fill: 0 places the whole first batch at once in one loose column from the
+    /// outlet up (the original fill); > 0 places successive batches, each in a loose region at
+    /// most this tall just above the bed, the next one released once the previous one has
+    /// landed (docs/hopper.md) (unit: m).
+    double batch_height = 0;
 };
 
 struct DischargeSpec {
@@ -116,6 +121,10 @@ public:
     /// The fill has settled (the outlet may open).
     bool bed_settled() const { return settled_time_ >= 0; }
     std::string log() const { return log_; }
+    /// Batches placed so far (the first one, the batched fill's and the top-ups).
+    int batches() const { return batches_; }
+    /// Largest overlap ratio seen during the fill (filling phase), over all steps (unit: -).
+    double fill_peak_overlap() const { return fill_peak_overlap_; }
     /// What stopped the run (the simulation's report, or a particle lost from the hopper).
     const StepReport& report() const { return report_.status != StepStatus::ok ? report_ : sim_->report(); }
 
@@ -129,7 +138,17 @@ public:
 private:
     /// Random sequential placement of diameters d (sorted, largest first) in z = [z_lo, z_hi],
     /// growing z_hi up to z_cap when crowded; appends to P. Returns the final z_hi.
-    double place(const std::vector<double>& d, double z_lo, double z_hi, double z_cap, Particles& P);
+    /// avoid_existing: also keep clear of the particles already in P (the batched fill, whose
+    /// region may start below a few particles splashing above the bed).
+    double place(const std::vector<double>& d, double z_lo, double z_hi, double z_cap, Particles& P,
+                 bool avoid_existing = false);
+    /// Batched fill: samples the next batch (what fits into a region batch_height tall at
+    /// placement_packing, at most what is left) and places it from z_lo up.
+    void place_batch(double z_lo, Particles& P);
+    /// Batched fill: whether the last batch has landed (so the next one may be released).
+    bool batch_landed() const;
+    /// Volume inside the hopper between the heights z0 < z1 (unit: m^3).
+    double hopper_volume(double z0, double z1) const;
     bool settled() const;
     double measure_bed(double& packing) const;
     void remove_out();
@@ -157,6 +176,13 @@ private:
     double mass_out_ = 0;
     std::size_t count_out_ = 0, lost_ = 0;
     int batches_ = 0;
+    // Batched fill (fill.batch_height > 0); saved as "hopper/batched".
+    double fill_left_ = 0;          ///< still to place: solid volume (bed height) or count (m^3 or -)
+    double batch_time_ = 0;         ///< when the last batch was released (unit: s)
+    double batch_fall_ = 0;         ///< its free-fall time from the region's top to the bed top (unit: s)
+    double batch_mass_ = 0;         ///< its mass (unit: kg)
+    double fill_peak_overlap_ = 0;  ///< largest overlap ratio while filling (unit: -)
+    int topups_ = 0;                ///< batched fill: top-up rounds after the bed came out short
     HopperResults settled_;
     PsdStats psd_filled_;
     std::vector<DischargeSample> series_;
