@@ -2,6 +2,10 @@
 // (divergence), 2 bad input.
 #include "analyze_command.h"
 #include "bench_command.h"
+
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 #include "run_command.h"
 #include "study_command.h"
 #ifdef HOPPER_WITH_RENDER
@@ -17,6 +21,14 @@
 #include <iostream>
 
 int main(int argc, char** argv) {
+#ifdef __GLIBC__
+    // The engine allocates its neighbour lists anew at each rebuild (every ~12 steps in a fast
+    // discharge). With glibc's defaults every block above 128 KiB is mapped and unmapped each
+    // time, and the page faults of the next rebuild serialise the engine's threads in the kernel
+    // (docs/performance.md: 90 -> 73 ns per particle-step on bench.toml with two threads).
+    mallopt(M_MMAP_THRESHOLD, 256 << 20);
+    mallopt(M_TRIM_THRESHOLD, 512 << 20);
+#endif
     CLI::App app{"hopperdem: discrete element simulation of granular hopper discharge"};
     app.require_subcommand(1);
 

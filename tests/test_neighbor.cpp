@@ -4,6 +4,9 @@
 
 #include "hopper/neighbor.h"
 
+#include <algorithm>
+#include <array>
+#include <numeric>
 #include <random>
 #include <set>
 
@@ -147,4 +150,28 @@ TEST(Neighbor, RemovalCompactsTheListsExactlyLikeARebuild) {
     EXPECT_GT(contacts, 100u);  // the removals happened inside a touching packing
     EXPECT_LT(a.profile().rebuilds, b.profile().rebuilds);
     EXPECT_EQ(a.state_hash(), b.state_hash());
+}
+
+// spatial_order: the counting sort by cell gives exactly the stable sort by (z, y, x) cell key,
+// for a dense cloud (counting sort) and a sparse one (particles far apart: the sort by key).
+TEST(Neighbor, SpatialOrderIsTheStableCellOrder) {
+    for (double spread : {0.05, 50.0}) {
+        hopper::Particles p;
+        std::uint64_t s = 12345;
+        auto u = [&] { s = s * 6364136223846793005ull + 1442695040888963407ull; return double(s >> 11) / 9007199254740992.0; };
+        for (int i = 0; i < 3000; ++i)
+            p.add(Vec3(spread * u(), spread * u(), 0.05 * u()), Vec3::Zero(), Vec3::Zero(), 0.005, 2460, 0, std::uint64_t(i));
+        const double cell = 0.0055;
+        const auto order = hopper::spatial_order(p, cell);
+        Vec3 lo = p.x[0];
+        for (const auto& x : p.x) lo = lo.cwiseMin(x);
+        auto key = [&](hopper::Index i) {
+            const Vec3 c = (p.x[i] - lo) / cell;
+            return std::array<std::uint64_t, 3>{std::uint64_t(c.z()), std::uint64_t(c.y()), std::uint64_t(c.x())};
+        };
+        std::vector<hopper::Index> ref(p.size());
+        std::iota(ref.begin(), ref.end(), hopper::Index(0));
+        std::stable_sort(ref.begin(), ref.end(), [&](hopper::Index a, hopper::Index b) { return key(a) < key(b); });
+        EXPECT_EQ(order, ref) << "spread " << spread;
+    }
 }

@@ -241,7 +241,7 @@ void build_wall_list(const Particles& p, const std::vector<Wall>& walls, double 
     }
 }
 
-void transfer_history(const PairList& old, const std::vector<std::int64_t>& new_to_old, PairList& fresh) {
+void transfer_history(const PairList& old, const std::vector<std::int64_t>& new_to_old, PairList& fresh, ThreadPool* pool) {
     const std::size_t N = fresh.offset.size() - 1;
     fresh.hist.assign(fresh.j.size(), Vec3::Zero());
     if (old.hist.empty()) return;
@@ -254,15 +254,20 @@ void transfer_history(const PairList& old, const std::vector<std::int64_t>& new_
             if (old.j[k] == Index(oj)) { h = old.hist[k]; return true; }
         return false;
     };
-    for (std::size_t i = 0; i < N; ++i) {
-        const std::int64_t oi = to_old(Index(i));
-        for (Index k = fresh.offset[i]; k < fresh.offset[i + 1]; ++k) {
-            const std::int64_t oj = to_old(fresh.j[k]);
-            Vec3 h;
-            if (find(oi, oj, h)) fresh.hist[k] = h;
-            else if (find(oj, oi, h)) fresh.hist[k] = -h;
+    // Rows are independent: each writes only its own pairs' springs.
+    auto rows = [&](std::size_t b, std::size_t e, int) {
+        for (std::size_t i = b; i < e; ++i) {
+            const std::int64_t oi = to_old(Index(i));
+            for (Index k = fresh.offset[i]; k < fresh.offset[i + 1]; ++k) {
+                const std::int64_t oj = to_old(fresh.j[k]);
+                Vec3 h;
+                if (find(oi, oj, h)) fresh.hist[k] = h;
+                else if (find(oj, oi, h)) fresh.hist[k] = -h;
+            }
         }
-    }
+    };
+    if (pool) pool->parallel_for(N, rows);
+    else rows(0, N, 0);
 }
 
 void transfer_history(const WallList& old, const std::vector<std::int64_t>& new_to_old,
@@ -295,6 +300,27 @@ std::vector<Index> spatial_order(const Particles& p, double cell) {
         const auto cx = std::uint64_t(std::min(c.x(), 1048575.0)), cy = std::uint64_t(std::min(c.y(), 1048575.0)),
                    cz = std::uint64_t(std::min(c.z(), 1048575.0));
         key[i] = (cz << 40) | (cy << 20) | cx;
+    }
+    // A counting sort by cell where the cells are few (the bed: about one per particle), which
+    // gives exactly the stable order of the sort by key below, in linear time.
+    std::uint64_t n[3] = {1, 1, 1};
+    for (std::size_t i = 0; i < N; ++i) {
+        n[0] = std::max<std::uint64_t>(n[0], (key[i] & 0xFFFFFull) + 1);
+        n[1] = std::max<std::uint64_t>(n[1], ((key[i] >> 20) & 0xFFFFFull) + 1);
+        n[2] = std::max<std::uint64_t>(n[2], (key[i] >> 40) + 1);
+    }
+    if (double(n[0]) * double(n[1]) * double(n[2]) <= 8.0 * double(N) + 4096) {
+        const std::size_t ncell = std::size_t(n[0] * n[1] * n[2]);
+        std::vector<Index> start(ncell + 1, 0);
+        std::vector<Index> cell(N);
+        for (std::size_t i = 0; i < N; ++i) {
+            const std::uint64_t k = key[i];
+            cell[i] = Index(((k >> 40) * n[1] + ((k >> 20) & 0xFFFFFull)) * n[0] + (k & 0xFFFFFull));
+            ++start[cell[i] + 1];
+        }
+        for (std::size_t c = 0; c < ncell; ++c) start[c + 1] += start[c];
+        for (std::size_t i = 0; i < N; ++i) order[start[cell[i]]++] = Index(i);
+        return order;
     }
     std::iota(order.begin(), order.end(), Index(0));
     std::stable_sort(order.begin(), order.end(), [&](Index a, Index b) { return key[a] < key[b]; });

@@ -206,7 +206,7 @@ void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old) {
     WallList wfresh;
     build_wall_list(p_, model_.walls, skin_, *pool_, wfresh);
     if (parts_.tangential) {
-        transfer_history(pairs_, *map, fresh);
+        transfer_history(pairs_, *map, fresh, pool_.get());
         transfer_history(wlist_, *map, wfresh);
     }
     pairs_ = std::move(fresh);

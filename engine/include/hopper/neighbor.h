@@ -66,7 +66,8 @@ void build_wall_list(const Particles& p, const std::vector<Wall>& walls, double 
 /// Carries contact history from `old` to `fresh`. new_to_old maps the current particle index to
 /// its index when `old` was built (empty: identity). Pairs are matched by particle, in either
 /// order (the sign of the spring flips with the order).
-void transfer_history(const PairList& old, const std::vector<std::int64_t>& new_to_old, PairList& fresh);
+void transfer_history(const PairList& old, const std::vector<std::int64_t>& new_to_old, PairList& fresh,
+                      ThreadPool* pool = nullptr);
 void transfer_history(const WallList& old, const std::vector<std::int64_t>& new_to_old,
                       WallList& fresh);
 
