@@ -328,7 +328,9 @@ TEST(PairBatch, MatchesTheScalarLawInEveryInstructionSet) {
                 EXPECT_LT((Vec3(b.fx[l], b.fy[l], b.fz[l]) - r.c.force).norm(), 1e-9 * fs);
                 EXPECT_LT((Vec3(b.tix[l], b.tiy[l], b.tiz[l]) - r.c.torque_i).norm(), 1e-9 * ts);
                 EXPECT_LT((Vec3(b.tjx[l], b.tjy[l], b.tjz[l]) - r.c.torque_j).norm(), 1e-9 * ts);
-                if (tang) EXPECT_LT((Vec3(b.hx[l], b.hy[l], b.hz[l]) - r.h).norm(), 1e-9 * (r.h.norm() + 1e-30));
+                if (tang) {
+                    EXPECT_LT((Vec3(b.hx[l], b.hy[l], b.hz[l]) - r.h).norm(), 1e-9 * (r.h.norm() + 1e-30));
+                }
                 EXPECT_NEAR(b.delta[l] / std::min(b.ri[l], b.rj[l]), r.ov, 1e-12);
             }
             // The sample covers both sides of the Coulomb limit.
