@@ -372,12 +372,13 @@ void Simulation::force_pass() {
         B.n = 0;
         // One particle material: the pair constants are the same in every lane, set once.
         const bool uniform = nm == 1;
-        if (uniform)
+        if (uniform) {
+            const PairConstants& pc = pp_[0];
             for (int l = 0; l < PairBatch::kLanes; ++l) {
-                const PairConstants& pc = pp_[0];
                 B.ys[l] = pc.y_star; B.gs[l] = pc.g_star; B.damp[l] = pc.damp;
                 B.mus[l] = pc.mu_s; B.mur[l] = pc.mu_r; B.ton[l] = pc.t_over_n;
             }
+        }
         const Index lo = Index(b), hi = Index(e);
         double maxov = 0;
         Index maxat = 0;
@@ -481,7 +482,8 @@ void Simulation::force_pass() {
     const auto t1 = Clock::now();
     prof_.t_pairs += std::chrono::duration<double>(t1 - t0).count();
 
-    // Reduction (fixed order), gravity, then wall contacts per particle (owner only: no race).
+    // Per block of rows (owner only: no race): the other threads' ghosts in thread order, the wall
+    // contacts, gravity and the closing half kick.
     const bool kick = kick_;
     const double half = 0.5 * dt;
     thread_nonfinite_.assign(nbuf, 0);
@@ -491,13 +493,15 @@ void Simulation::force_pass() {
         std::size_t ncont = 0;
         bool nonfinite = false;
         if (nbuf > 1)
-            for (int t = 0; t < nbuf; ++t)
+            for (int t = 0; t < nbuf; ++t) {
+                if (t == tid) continue;  // a thread's own ghosts lie outside its block
                 for (const Ghost& gh : ghosts_[t])
                     if (gh.j >= b && gh.j < e) {
                         p_.f[gh.j] += gh.f;
                         p_.t[gh.j] += gh.t;
                         if constexpr (Rec) p_.force_sum[gh.j] += gh.fs;
                     }
+            }
         const Index* WOFF = wlist_.offset.data();
         for (std::size_t i = b; i < e; ++i) {
             if (WOFF[i] == WOFF[i + 1]) continue;  // most particles are nowhere near a wall
@@ -549,15 +553,15 @@ void Simulation::force_pass() {
         }
         // Gravity, then the step's closing half kick while the forces are at hand (no pass of
         // its own over the particles).
-        double* Fd = p_.f[0].data();
-        const double* Td = p_.t[0].data();
-        double* Vd = p_.v[0].data();
-        double* Wd = p_.w[0].data();
-        const double* Md = p_.mass.data();
-        const double* IMd = p_.inv_mass.data();
-        const double* IId = p_.inv_inertia.data();
-        const double gx = g.x(), gy = g.y(), gz = g.z();
-        if (N > 0) {
+        if (b < e) {
+            double* Fd = p_.f.data()->data();
+            const double* Td = p_.t.data()->data();
+            double* Vd = p_.v.data()->data();
+            double* Wd = p_.w.data()->data();
+            const double* Md = p_.mass.data();
+            const double* IMd = p_.inv_mass.data();
+            const double* IId = p_.inv_inertia.data();
+            const double gx = g.x(), gy = g.y(), gz = g.z();
             if (kick) {
                 double bad = 0;
                 for (std::size_t i = b; i < e; ++i) {
