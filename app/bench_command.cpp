@@ -119,13 +119,16 @@ int bench_scene(const BenchOptions& opt) {
     }
     hopper::HopperRun& run = *std::get<hopper::RunSetup>(made).hopper;
     // The settled bed is cached (a checkpoint keyed by the scene text and its overrides), so that
-    // repeated benches time the same bed and skip the fill.
+    // repeated benches time the same bed and skip the fill. The neighbour-list settings
+    // (simulation.skin, simulation.skin_steps) change how fast, not what, the engine computes:
+    // they are left out of the key, so that they can be compared on one bed.
     namespace fs = std::filesystem;
     fs::path cache;
     if (!opt.cache_dir.empty()) {
         std::ostringstream key;
         key << std::ifstream(opt.scene).rdbuf();
-        for (const auto& s : opt.sets) key << "\n--set " << s;
+        for (const auto& s : opt.sets)
+            if (s.rfind("simulation.skin", 0) != 0) key << "\n--set " << s;
         std::uint64_t h = 1469598103934665603ull;  // FNV-1a
         for (unsigned char c : key.str()) { h ^= c; h *= 1099511628211ull; }
         char name[64];

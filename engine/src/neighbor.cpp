@@ -26,8 +26,7 @@ struct Grid {
     }
 };
 
-double median_radius(const Particles& p) {
-    std::vector<double> r = p.radius;
+double median_of(std::vector<double> r) {
     auto mid = r.begin() + r.size() / 2;
     std::nth_element(r.begin(), mid, r.end());
     return *mid;
@@ -36,7 +35,7 @@ double median_radius(const Particles& p) {
 }  // namespace
 
 NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin, ThreadPool& pool,
-                              PairList& out) {
+                              PairList& out, const double* share) {
     const std::size_t N = p.size();
     out.offset.assign(N + 1, 0);
     out.j.clear();
@@ -47,15 +46,18 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
 
     const bool periodic = dom.any_periodic();
     const Vec3 L = dom.length();
-    double rmax = 0;
+    // Extended radii e = r + s: the pair (i, j) is listed when |x_j - x_i| < e_i + e_j.
+    std::vector<double> ext_r(N);
+    for (std::size_t i = 0; i < N; ++i) ext_r[i] = p.radius[i] + (share ? share[i] : 0.5 * skin);
+    double emax = 0;
     Vec3 lo = p.x[0], hi = p.x[0];
     for (std::size_t i = 0; i < N; ++i) {
-        rmax = std::max(rmax, p.radius[i]);
+        emax = std::max(emax, ext_r[i]);
         lo = lo.cwiseMin(p.x[i]);
         hi = hi.cwiseMax(p.x[i]);
     }
     Grid g;
-    double c = 2.0 * median_radius(p) + skin;
+    double c = 2.0 * median_of(ext_r);
     for (int a = 0; a < 3; ++a)
         if (dom.periodic[a]) { lo[a] = dom.lo[a]; hi[a] = dom.hi[a]; }
     const Vec3 ext = (hi - lo).cwiseMax(c);
@@ -71,7 +73,7 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
         if (dom.periodic[a]) {
             g.n[a] = std::max(1, int(std::floor(L[a] / c)));
             g.cell[a] = L[a] / g.n[a];
-            const int kmax = int(std::ceil((2 * rmax + skin) / g.cell[a]));
+            const int kmax = int(std::ceil(2 * emax / g.cell[a]));
             if (g.n[a] < 2 * kmax + 1)
                 throw std::runtime_error(
                     "periodic length along axis " + std::string(1, "xyz"[a]) + " (" +
@@ -115,13 +117,13 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
         std::vector<std::pair<Index, std::uint8_t>> row;
         // Raw pointers: the row pushes below must not force reloads of the particle arrays.
         const Vec3* const X = p.x.data();
-        const double* const RAD = p.radius.data();
+        const double* const RAD = ext_r.data();
         const Index* const START = g.start.data();
         const Index* const ITEMS = g.items.data();
         for (std::size_t i = b; i < e; ++i) {
             const Vec3 xi = X[i];
             const double ri = RAD[i];
-            const double reach = 2 * ri + skin;
+            const double reach = 2 * ri;
             // Exact cell range of the search cube x +- reach along each axis.
             int c0[3], c1[3];
             for (int a = 0; a < 3; ++a) {
@@ -151,7 +153,7 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
                         for (Index q = qb; q < qe; ++q) {
                             const Index j = ITEMS[q];
                             const double rj = RAD[j];
-                            const double cut = ri + rj + skin;
+                            const double cut = ri + rj;
                             // Owner test and distance test without branches (both are coin
                             // flips the branch predictor cannot learn): every candidate is
                             // written, the next one overwrites it unless it is kept.
@@ -193,7 +195,7 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
 }
 
 void build_wall_list(const Particles& p, const std::vector<Wall>& walls, double skin,
-                     ThreadPool& pool, WallList& out) {
+                     ThreadPool& pool, WallList& out, const double* share) {
     const std::size_t N = p.size();
     out.offset.assign(N + 1, 0);
     out.wall.clear();
@@ -209,7 +211,7 @@ void build_wall_list(const Particles& p, const std::vector<Wall>& walls, double 
         E.clear();
         std::vector<Index> tris;
         for (std::size_t i = b; i < e; ++i) {
-            const double reach = p.radius[i] + skin;
+            const double reach = p.radius[i] + (share ? share[i] : 0.5 * skin);
             const double reach2 = reach * reach;
             Index count = 0;
             for (std::size_t w = 0; w < walls.size(); ++w) {
@@ -327,7 +329,8 @@ std::vector<Index> spatial_order(const Particles& p, double cell) {
     return order;
 }
 
-std::vector<std::pair<Index, Index>> all_pairs(const Particles& p, const Domain& dom, double skin) {
+std::vector<std::pair<Index, Index>> all_pairs(const Particles& p, const Domain& dom, double skin,
+                                               const double* share) {
     std::vector<std::pair<Index, Index>> out;
     const Vec3 L = dom.length();
     for (Index i = 0; i < p.size(); ++i)
@@ -335,7 +338,7 @@ std::vector<std::pair<Index, Index>> all_pairs(const Particles& p, const Domain&
             Vec3 d = p.x[j] - p.x[i];
             for (int a = 0; a < 3; ++a)
                 if (dom.periodic[a]) d[a] -= L[a] * std::round(d[a] / L[a]);
-            const double cut = p.radius[i] + p.radius[j] + skin;
+            const double cut = share ? p.radius[i] + share[i] + p.radius[j] + share[j] : p.radius[i] + p.radius[j] + skin;
             if (d.squaredNorm() < cut * cut) out.emplace_back(i, j);
         }
     return out;

@@ -150,8 +150,14 @@ std::vector<ParamSpec> make_specs() {
     b.vec("simulation.gravity", "m/s^2", "Gravitational acceleration.", "[0, 0, -9.81]",
           [](Scene& s, const std::string&) -> Vec3& { return s.model.gravity; });
     b.real("simulation.skin", "m", 0, 1,
-           "Verlet skin of the neighbour lists; lists are rebuilt when a particle has moved more than half of it. 0: a tenth of the mean diameter.",
+           "Verlet skin of a pair in the neighbour lists (each particle carries a share of it; the lists are rebuilt when a particle has "
+           "moved more than its share). 0: 0.4 of the mean diameter with the adaptive skin, 0.1 with a fixed one.",
            "0", [](Scene& s, const std::string&) -> double& { return s.model.skin; });
+    b.real("simulation.skin_steps", "steps", 0, 1e4,
+           "Adaptive skin: each particle's share of the skin is what it travels in this many steps at its speed at the list build, "
+           "between skin/20 and skin/2 (slow particles get thin shells, fast ones thick: fewer listed pairs and rebuilds). 0: a fixed "
+           "skin, skin/2 for every particle.",
+           "40", [](Scene& s, const std::string&) -> double& { return s.model.skin_steps; });
     {
         auto& s = b.add("simulation.clamp_normal_force", ParamType::boolean, "-",
                         "Clamp the total normal force at zero (no attraction at the end of a contact). Off by default: "

@@ -58,20 +58,21 @@ Simulation::Simulation(Model model, Particles particles)
     : model_(std::move(model)), p_(std::move(particles)) {
     if (model_.materials.empty()) model_.materials.push_back(Material{});
     pool_ = std::make_unique<ThreadPool>(model_.threads);
-    if (model_.skin <= 0) {
-        double mean = 0;
-        for (double r : p_.radius) mean += 2 * r;
-        mean = p_.size() ? mean / double(p_.size()) : 0.005;
-        skin_ = 0.1 * mean;
-    } else {
-        skin_ = model_.skin;
-    }
+    skin_ = default_skin();
     p_.set_force_recording(model_.record_forces);
     setup_constants();
     refresh_forces();
 }
 
 Simulation::~Simulation() = default;
+
+double Simulation::default_skin() const {
+    if (model_.skin > 0) return model_.skin;
+    double mean = 0;
+    for (double r : p_.radius) mean += 2 * r;
+    mean = p_.size() ? mean / double(p_.size()) : 0.005;
+    return (model_.skin_steps > 0 ? 0.4 : 0.1) * mean;
+}
 
 void Simulation::setup_constants() {
     const std::size_t nm = model_.materials.size();
@@ -201,14 +202,28 @@ void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old) {
         for (std::size_t k = 0; k < N; ++k) composed[k] = new_to_old.empty() ? std::int64_t(order[k]) : new_to_old[order[k]];
         map = &composed;
     }
+    const double* share = nullptr;
+    if (model_.skin_steps > 0) {
+        // Adaptive skin: a particle's share is what it travels in skin_steps steps at its
+        // present speed, between skin/20 and skin/2.
+        share_.resize(N);
+        const double span = model_.skin_steps * model_.dt, lo = 0.05 * skin_, hi = 0.5 * skin_;
+        pool_->parallel_for(N, [&](std::size_t b, std::size_t e, int) {
+            for (std::size_t i = b; i < e; ++i) share_[i] = std::clamp(span * p_.v[i].norm(), lo, hi);
+        });
+        share = share_.data();
+    } else {
+        share_.clear();
+        share_.shrink_to_fit();
+    }
     PairList fresh;
-    build_pair_list(p_, dom, skin_, *pool_, fresh);
+    build_pair_list(p_, dom, skin_, *pool_, fresh, share);
     WallList wfresh;
-    build_wall_list(p_, model_.walls, skin_, *pool_, wfresh);
+    build_wall_list(p_, model_.walls, skin_, *pool_, wfresh, share);
     if (parts_.tangential) {
         transfer_history(pairs_, *map, fresh, pool_.get());
-        transfer_history(wlist_, *map, wfresh);
-    }
+            transfer_history(wlist_, *map, wfresh);
+        }
     pairs_ = std::move(fresh);
     wlist_ = std::move(wfresh);
     x_at_build_ = p_.x;
@@ -251,7 +266,8 @@ void Simulation::remove_particles(const std::vector<char>& keep) {
         e_low_ -= gone;
     }
     auto old_to_new = p_.compact(keep);
-    if (need_rebuild_ || pairs_.offset.size() != Nold + 1 || wlist_.offset.size() != Nold + 1 || x_at_build_.size() != Nold) {
+    if (need_rebuild_ || pairs_.offset.size() != Nold + 1 || wlist_.offset.size() != Nold + 1 || x_at_build_.size() != Nold ||
+        (model_.skin_steps > 0 && share_.size() != Nold)) {
         std::vector<std::int64_t> new_to_old(p_.size());
         for (std::size_t i = 0; i < Nold; ++i)
             if (old_to_new[i] >= 0) new_to_old[old_to_new[i]] = std::int64_t(i);
@@ -277,6 +293,7 @@ void Simulation::remove_particles(const std::vector<char>& keep) {
             ++w;
         }
         x_at_build_[row] = x_at_build_[i];
+        if (!share_.empty()) share_[row] = share_[i];
         ++row;
     }
     pairs_.offset[row] = Index(w);
@@ -285,6 +302,7 @@ void Simulation::remove_particles(const std::vector<char>& keep) {
     if (tang) pairs_.hist.resize(w);
     if (per) pairs_.image.resize(w);
     x_at_build_.resize(row);
+    if (!share_.empty()) share_.resize(row);
     const bool wtang = !wlist_.hist.empty();
     w = 0;
     row = 0;
@@ -613,13 +631,17 @@ StepStatus Simulation::step() {
     const double trigger = 0.25 * skin_ * skin_;  // (skin/2)^2
     auto t0 = Clock::now();
     std::vector<char> moved(pool_->size(), 0);
+    const double* share = share_.size() == N ? share_.data() : nullptr;
+    if (model_.skin_steps > 0 && !share) need_rebuild_ = true;
     pool_->parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
         bool any = false;
         for (std::size_t i = b; i < e; ++i) {
             p_.v[i] += (half * p_.inv_mass[i]) * p_.f[i];
             p_.w[i] += (half * p_.inv_inertia[i]) * p_.t[i];
             p_.x[i] += dt * p_.v[i];
-            any |= (p_.x[i] - x_at_build_[i]).squaredNorm() > trigger;
+            // Each particle against its own share of the skin (the adaptive skin) or skin/2.
+            const double s2 = share ? share[i] * share[i] : trigger;
+            any |= (p_.x[i] - x_at_build_[i]).squaredNorm() > s2;
         }
         moved[tid] = any;
     });
@@ -705,7 +727,7 @@ Energies Simulation::energies() const {
 }
 
 std::size_t Simulation::scratch_bytes() const {
-    std::size_t b = x_at_build_.capacity() * sizeof(Vec3);
+    std::size_t b = x_at_build_.capacity() * sizeof(Vec3) + share_.capacity() * sizeof(double);
     b += batch_.size() * sizeof(PairBatch);
     for (const auto& v : ghosts_) b += v.capacity() * sizeof(Ghost);
     return b;
@@ -751,6 +773,7 @@ void Simulation::save(Archive& ar, const std::string& pre) const {
     ar.put(pre + "walls/elem", wlist_.elem);
     ar.put(pre + "walls/hist", wlist_.hist);
     ar.put(pre + "x_at_build", x_at_build_);
+    ar.put(pre + "skin_share", share_);
     ar.put(pre + "skin", skin_);
     ar.put(pre + "time", time_);
     ar.put(pre + "steps", std::uint64_t(steps_));
@@ -831,6 +854,12 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
         return ar.error();
     if (pl.offset.size() != N + 1 || wl.offset.size() != N + 1 || xb.size() != N)
         return "the neighbour lists do not match the particle count";
+    // Each particle's share of the adaptive skin (older checkpoints: none, the lists are rebuilt).
+    std::vector<double> sh;
+    if (ar.find(pre + "skin_share") && !ar.get(pre + "skin_share", sh)) return ar.error();
+    if (model_.skin_steps <= 0) sh.clear();
+    const bool relist = model_.skin_steps > 0 && sh.size() != N;
+    share_ = std::move(sh);
     p_ = std::move(np);
     pairs_ = std::move(pl);
     wlist_ = std::move(wl);
@@ -840,6 +869,10 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
     time_ = time;
     steps_ = steps;
     need_rebuild_ = need != 0;
+    if (relist) {  // saved with a fixed skin, resumed with an adaptive one
+        skin_ = default_skin();
+        need_rebuild_ = true;
+    }
     prof_ = StepProfile{};
     prof_.rebuilds = rebuilds;
     max_overlap_ = maxov;

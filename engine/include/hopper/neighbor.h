@@ -1,7 +1,10 @@
-// Neighbour search: a uniform cell grid with a Verlet skin. Each pair is found once, by the
-// larger particle (equal radii: the lower index), which searches only as far as
-// 2 r_i + skin; small particles therefore search few cells and size ratios of 10:1 and more
-// need no all-pairs fallback. Contact history lives beside the list, not in a hash map, and is
+// Neighbour search: a uniform cell grid with a Verlet skin. Each particle carries a share s_i
+// of the skin (the same skin/2 for all, or its own: the adaptive skin of docs/architecture.md)
+// and an extended radius e_i = r_i + s_i; the pair (i, j) is listed when |x_j - x_i| < e_i + e_j
+// and stays valid while no particle has moved more than its own share. Each pair is found
+// once, by the particle with the larger extended radius (equal: the lower index), which
+// searches only as far as 2 e_i; small particles therefore search few cells and size ratios of
+// 10:1 and more need no all-pairs fallback. Contact history lives beside the list, not in a hash map, and is
 // carried over on every rebuild.
 #pragma once
 
@@ -54,14 +57,15 @@ struct NeighborStats {
     double cell_size = 0;   ///< (unit: m)
 };
 
-/// Builds the half pair list for the particles with the given skin (unit: m).
+/// Builds the half pair list: pairs closer than r_i + r_j + s_i + s_j, where s_i is share[i]
+/// or, with share null, skin/2 for every particle (unit: m).
 /// Throws std::runtime_error if a periodic length is too short for the largest particle.
 NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin, ThreadPool& pool,
-                              PairList& out);
+                              PairList& out, const double* share = nullptr);
 
-/// Builds the particle-wall candidate list (walls within r + skin).
+/// Builds the particle-wall candidate list (walls within r_i + s_i, s_i as above).
 void build_wall_list(const Particles& p, const std::vector<Wall>& walls, double skin,
-                     ThreadPool& pool, WallList& out);
+                     ThreadPool& pool, WallList& out, const double* share = nullptr);
 
 /// Carries contact history from `old` to `fresh`. new_to_old maps the current particle index to
 /// its index when `old` was built (empty: identity). Pairs are matched by particle, in either
@@ -75,8 +79,9 @@ void transfer_history(const WallList& old, const std::vector<std::int64_t>& new_
 /// new index k holds old particle order[k]. Deterministic; ties keep the old order.
 std::vector<Index> spatial_order(const Particles& p, double cell);
 
-/// Reference all-pairs search (for tests): every pair with distance < r_i + r_j + skin,
-/// as (min index, max index), sorted.
-std::vector<std::pair<Index, Index>> all_pairs(const Particles& p, const Domain& dom, double skin);
+/// Reference all-pairs search (for tests): every pair with distance < r_i + r_j + skin (or,
+/// with share, r_i + r_j + share[i] + share[j]), as (min index, max index), sorted.
+std::vector<std::pair<Index, Index>> all_pairs(const Particles& p, const Domain& dom, double skin,
+                                               const double* share = nullptr);
 
 }  // namespace hopper

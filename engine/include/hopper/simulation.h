@@ -3,8 +3,8 @@
 //
 // Step pipeline (velocity Verlet, see docs/architecture.md):
 //   1. half kick  v += dt/2 f/m, w += dt/2 t/I;  drift x += dt v   (tracks the largest drift)
-//   2. if some particle drifted more than skin/2 since the last build: rebuild the neighbour
-//      and wall lists (history carried over)
+//   2. if some particle drifted more than its share of the skin since the last build: rebuild
+//      the neighbour and wall lists (history carried over)
 //   3. force pass: gravity, particle-particle contacts (half list, batched SIMD kernel, per-thread ghosts
 //      applied in a fixed order), particle-wall contacts
 //   4. half kick with the new forces (applied inside the wall pass, per particle, once its force is complete)
@@ -34,7 +34,14 @@ struct Model {
     Domain domain;
     Vec3 gravity{0, 0, -9.81};        ///< (unit: m/s^2)
     double dt = 2e-5;                 ///< time step (unit: s)
-    double skin = 0.0;                ///< Verlet skin (unit: m); 0: 0.1 of the mean diameter
+    /// Verlet skin of a pair (unit: m); 0: automatic (0.1 of the mean diameter with a fixed
+    /// skin, 0.4 with the adaptive one).
+    double skin = 0.0;
+    /// Adaptive skin: each particle's share of the skin is what it travels in this many steps
+    /// at its speed at the list build, between skin/20 and skin/2 (slow particles get thin
+    /// shells, fast ones thick: fewer listed pairs and fewer rebuilds). 0: every particle gets
+    /// skin/2 (a fixed skin).
+    double skin_steps = 40;
     bool clamp_normal_force = false;  ///< clamp the normal force at zero (see docs/contact-model.md)
     bool record_forces = false;       ///< keep Particles::force_sum
     int threads = 1;
@@ -84,6 +91,9 @@ public:
     const WallList& wall_list() const { return wlist_; }
     const StepProfile& profile() const { return prof_; }
     double skin() const { return skin_; }
+    /// Each particle's share of the skin at the last build (unit: m); empty with a fixed skin
+    /// (then skin/2 for all).
+    const std::vector<double>& skin_shares() const { return share_; }
     int threads() const { return pool_->size(); }
     const LawParts& parts() const { return parts_; }
     /// Bytes of the per-thread buffers and the positions at the last build.
@@ -136,6 +146,7 @@ public:
 
 private:
     void setup_constants();
+    double default_skin() const;
     void reset_energy_guard();
     void check_energy();
     void rebuild(const std::vector<std::int64_t>& new_to_old = {});
@@ -150,6 +161,7 @@ private:
     PairList pairs_;
     WallList wlist_;
     std::vector<Vec3> x_at_build_;
+    std::vector<double> share_;   ///< adaptive skin: each particle's share at the build
     double skin_ = 0;
     double time_ = 0;
     std::uint64_t steps_ = 0;
