@@ -341,3 +341,50 @@ TEST(PairBatch, MatchesTheScalarLawInEveryInstructionSet) {
         }
     }
 }
+
+// The AVX-512 pack stage of the force pass (pair_pack.cpp) against the scalar row-by-row one:
+// a polydisperse bed raining into a box, two materials (per-lane pair constants) and one, two
+// threads, with friction and rolling friction: the states after 12,000 steps must be equal bit for
+// bit (both compute every input with the same operations; only the batch boundaries differ,
+// which no lane sees since the kernel always runs whole vectors). Without the padding to whole
+// vectors this failed (a torque 1e-22 N m off at step 4,977). Skipped where the CPU has no AVX-512 (the scalar stages run).
+TEST(PairBatch, VectorPackGivesTheScalarBits) {
+    if (!hopper::pair_pack_kernel()) GTEST_SKIP() << "no AVX-512 on this CPU";
+    for (int nmat : {1, 2}) {
+        std::uint64_t hash[2] = {0, 0};
+        std::size_t contacts = 0;
+        for (int vec = 0; vec < 2; ++vec) {
+            const auto glass = material(1e8, 0.25, 2460);
+            auto model = bare_model(glass, 2e-5);
+            if (nmat == 2) model.materials.push_back(material(5e7, 0.3, 2460));
+            model.particle_particle = {0.9, 0.6, 0.01};
+            model.particle_wall = {0.9, 0.6, 0.05};
+            model.gravity = Vec3(0, 0, -9.81);
+            model.threads = 2;
+            model.vector_pack = vec == 1;
+            const double L = 0.04;
+            model.walls = {plane_wall(Vec3(0, 0, 0), Vec3::UnitZ()), plane_wall(Vec3(0, 0, 0), Vec3::UnitX()),
+                           plane_wall(Vec3(L, 0, 0), -Vec3::UnitX()), plane_wall(Vec3(0, 0, 0), Vec3::UnitY()),
+                           plane_wall(Vec3(0, L, 0), -Vec3::UnitY())};
+            std::mt19937_64 rng(11);
+            std::uniform_real_distribution<double> u(-1, 1);
+            hopper::Particles p;
+            std::uint32_t id = 0;
+            for (int iz = 0; iz < 6; ++iz)
+                for (int ix = 0; ix < 6; ++ix)
+                    for (int iy = 0; iy < 6; ++iy)
+                        p.add(Vec3(0.0035 + ix * 0.0062, 0.0035 + iy * 0.0062, 0.004 + iz * 0.008), Vec3(u(rng), u(rng), u(rng)) * 0.3,
+                              Vec3::Zero(), 0.005 * (1 + 0.3 * u(rng)), glass.density, std::uint16_t(id % std::uint32_t(nmat)), id),
+                            ++id;
+            hopper::Simulation sim(model, p);
+            ASSERT_EQ(sim.vector_pack_active(), vec == 1);
+            for (int s = 0; s < 12000; ++s) ASSERT_EQ(sim.step(), hopper::StepStatus::ok) << sim.report().cause;
+            hash[vec] = sim.state_hash();
+            contacts = sim.contacts();
+        }
+        std::printf("[measured] %d material(s): %zu contacts at the end, state hash scalar %016llx, vector %016llx\n", nmat, contacts,
+                    (unsigned long long)hash[0], (unsigned long long)hash[1]);
+        EXPECT_GT(contacts, 300u) << "the bed should be dense";
+        EXPECT_EQ(hash[0], hash[1]) << nmat << " material(s)";
+    }
+}

@@ -113,6 +113,9 @@ void Simulation::setup_constants() {
 #undef HOP_P
     };
     batch_fn_ = pair_batch_kernel(parts_.tangential, parts_.rolling, parts_.clamp_normal);
+    const bool had_vec = pack_fn_ != nullptr;
+    pack_fn_ = model_.vector_pack && !per ? pair_pack_kernel() : nullptr;
+    if ((pack_fn_ != nullptr) != had_vec) balance_rows();  // the vector pack reads each pair's owner
     pass_ = table[(parts_.tangential ? 16 : 0) + (parts_.rolling ? 8 : 0) +
                   (parts_.record_force ? 4 : 0) + (per ? 2 : 0) + (parts_.clamp_normal ? 1 : 0)];
     reset_energy_guard();  // a live change of the contact law changes the elastic energy
@@ -238,6 +241,14 @@ void Simulation::balance_rows() {
     // checks (zeroing, gravity, the kick), a wall candidate two. Blocks by particle count
     // alone leave one thread waiting where the other has the dense bed and the walls.
     const std::size_t N = p_.size();
+    // The vector stages walk the list flat and read each pair's row here.
+    if (pack_fn_ && pairs_.offset.size() == N + 1) {
+        pair_owner_.resize(pairs_.j.size());
+        for (std::size_t i = 0; i < N; ++i) std::fill(pair_owner_.begin() + pairs_.offset[i], pair_owner_.begin() + pairs_.offset[i + 1], Index(i));
+    } else {
+        pair_owner_.clear();
+        pair_owner_.shrink_to_fit();
+    }
     const int T = pool_->serial(N) ? 1 : pool_->size();
     split_.assign(std::size_t(T) + 1, N);
     split_[0] = 0;
@@ -412,8 +423,48 @@ void Simulation::force_pass() {
         const Index* OFF = pairs_.offset.data();
         Vec3* H = Tang ? pairs_.hist.data() : nullptr;
         const PairConstants* PP = pp_.data();
+        // The AVX-512 pack (flat over the rows' pairs), where available and the indices fit
+        // 32 bits three times over.
+        const bool vec = !Per && pack_fn_ && pair_owner_.size() == pairs_.j.size() && 3 * std::size_t(N) < (std::size_t(1) << 32) &&
+                         3 * pairs_.j.size() < (std::size_t(1) << 32);
+        PairSource src;
+        if (vec) {
+            static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 arrays are read as 3 doubles per entry");
+            src.x = reinterpret_cast<const double*>(X); src.r = R;
+            src.owner = pair_owner_.data(); src.j = J; src.hist = Tang ? reinterpret_cast<double*>(H) : nullptr;
+        }
         auto flush = [&] {
+            if (vec) {
+                // The per-contact inputs of the packed pairs (scalar loads: vector gathers
+                // measured slower).
+                for (int m = 0; m < B.n; ++m) {
+                    const Index i = B.i[m], j = B.j[m];
+                    B.mi[m] = M[i]; B.mj[m] = M[j]; B.ii[m] = IINV[i]; B.ij[m] = IINV[j];
+                    const Vec3 vr = V[i] - V[j];
+                    B.vx[m] = vr.x(); B.vy[m] = vr.y(); B.vz[m] = vr.z();
+                    const Vec3& wi = W[i];
+                    const Vec3& wj = W[j];
+                    B.wix[m] = wi.x(); B.wiy[m] = wi.y(); B.wiz[m] = wi.z();
+                    B.wjx[m] = wj.x(); B.wjy[m] = wj.y(); B.wjz[m] = wj.z();
+                    if constexpr (Tang) {
+                        const Vec3& h = H[B.k[m]];
+                        B.hx[m] = h.x(); B.hy[m] = h.y(); B.hz[m] = h.z();
+                    }
+                    if (!uniform) {
+                        const PairConstants& pc = PP[std::size_t(MAT[i]) * nm + MAT[j]];
+                        B.ys[m] = pc.y_star; B.gs[m] = pc.g_star; B.damp[m] = pc.damp;
+                        B.mus[m] = pc.mu_s; B.mur[m] = pc.mu_r; B.ton[m] = pc.t_over_n;
+                    }
+                }
+            }
+            // Whole vectors of eight lanes (the lanes past n hold an earlier batch's inputs,
+            // their results are not read): every contact then goes through the kernel's
+            // vector body, never its remainder loop, whose rounding may differ. A contact's
+            // forces do not depend on where in a batch it lands.
+            const int n = B.n;
+            B.n = (n + 7) & ~7;
             kernel(B, dt);
+            B.n = n;
             for (int l = 0; l < B.n; ++l) {
                 const Index i = B.i[l], j = B.j[l];
                 const Vec3 f(B.fx[l], B.fy[l], B.fz[l]);
@@ -437,6 +488,12 @@ void Simulation::force_pass() {
             ncont += std::size_t(B.n);
             B.n = 0;
         };
+        if (vec) {
+            for (Index k = OFF[b], kend = OFF[e]; k < kend;) {
+                k = pack_fn_(B, src, k, kend);
+                if (B.n > PairBatch::kLanes - 8) flush();
+            }
+        } else
         for (std::size_t i = b; i < e; ++i) {
             const Vec3 xi = X[i], vi = V[i], wi = W[i];
             const double ri = R[i], mi = M[i], ii = IINV[i];
@@ -456,7 +513,7 @@ void Simulation::force_pass() {
                     if constexpr (Per) d += image_shift(pairs_.image[k], L);
                     const double rj = R[j];
                     const double rs = ri + rj;
-                    const double dist2 = d.squaredNorm();
+                    const double dist2 = d.x() * d.x() + d.y() * d.y() + d.z() * d.z();  // as the vector stage
                     cj[q] = j; cdx[q] = d.x(); cdy[q] = d.y(); cdz[q] = d.z(); cd2[q] = dist2; crj[q] = rj;
                     ct[q] = dist2 < rs * rs ? 1 : 0;
                 }

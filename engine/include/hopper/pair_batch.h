@@ -135,6 +135,26 @@ template <bool Tang, bool Roll, bool Clamp>
     }
 }
 
+/// What the vector pack stage reads: positions (a Vec3 array as 3 doubles per particle),
+/// radii, the flat half list with each pair's owner, the springs (3 doubles per pair, null
+/// without friction).
+struct PairSource {
+    const double* x = nullptr;
+    const double* r = nullptr;
+    const std::uint32_t* owner = nullptr;  ///< row (particle i) of each pair
+    const std::uint32_t* j = nullptr;      ///< partner of each pair
+    double* hist = nullptr;
+};
+
+/// Pack stage: examines the listed pairs [k, kend) eight at a time (one vector distance test,
+/// a compress), appends the touching ones to the batch (i, j, k, d, d2, ri, rj), zeroes the
+/// springs of the others, and stops when the batch has no room for eight more. Returns the
+/// first pair not examined. The same figures as the scalar loop of the force pass, bit for bit.
+using PairPackFn = std::uint32_t (*)(PairBatch& b, const PairSource& src, std::uint32_t k, std::uint32_t kend);
+/// The AVX-512 pack stage where this CPU has AVX-512, else null (the force pass then packs row
+/// by row in scalar code).
+PairPackFn pair_pack_kernel();
+
 /// The kernel for these parts, built for the best instruction set this CPU has.
 PairBatchFn pair_batch_kernel(bool tang, bool roll, bool clamp);
 /// Name of the instruction set pair_batch_kernel() picked ("avx512", "avx2", "baseline").

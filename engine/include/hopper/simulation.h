@@ -13,6 +13,7 @@
 #include "hopper/archive.h"
 #include "hopper/contact_law.h"
 #include "hopper/neighbor.h"
+#include "hopper/pair_batch.h"
 #include "hopper/particles.h"
 #include "hopper/thread_pool.h"
 #include "hopper/walls.h"
@@ -21,8 +22,6 @@
 #include <vector>
 
 namespace hopper {
-
-struct PairBatch;
 
 /// Everything a scene describes about the physics.
 struct Model {
@@ -48,6 +47,10 @@ struct Model {
     /// Reorder particles by grid cell on every rebuild (memory locality) once there are at least
     /// this many; 0 never. Particle indices then change at rebuilds: use Particles::id.
     std::size_t sort_threshold = 4096;
+    /// Pack the touching pairs with AVX-512, flat over the list, where the CPU has it (and the
+    /// domain is not periodic); the scalar row-by-row packing gives the same bits (tests
+    /// compare the two).
+    bool vector_pack = true;
     /// Guard: stop when an overlap exceeds this fraction of the smaller radius (0: off).
     double max_overlap_ratio = 0.35;
     /// Guard: stop when the total energy (kinetic + potential + elastic) rises above its lowest
@@ -96,6 +99,8 @@ public:
     const std::vector<double>& skin_shares() const { return share_; }
     int threads() const { return pool_->size(); }
     const LawParts& parts() const { return parts_; }
+    /// True where the force pass packs the touching pairs with the AVX-512 stage (Model::vector_pack).
+    bool vector_pack_active() const { return pack_fn_ != nullptr; }
     /// Bytes of the per-thread buffers and the positions at the last build.
     std::size_t scratch_bytes() const;
 
@@ -178,6 +183,8 @@ private:
         double fs;
     };
     std::vector<std::unique_ptr<PairBatch>> batch_;
+    PairPackFn pack_fn_ = nullptr;       ///< the AVX-512 pack stage, if used
+    std::vector<Index> pair_owner_;      ///< row of each listed pair (for the vector pack)
     std::vector<std::vector<Ghost>> ghosts_;
     void (*batch_fn_)(PairBatch&, double) = nullptr;
     std::vector<double> thread_max_overlap_;
