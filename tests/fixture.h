@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <memory>
+#include <random>
 
 namespace hoptest {
 
@@ -40,6 +41,30 @@ inline hopper::Wall plane_wall(const Vec3& point, const Vec3& normal) {
     w.plane.point = point;
     w.plane.normal = normal.normalized();
     return w;
+}
+
+/// An open box of side L (floor and four side walls) with gravity, two threads and friction,
+/// and 216 polydisperse spheres (d = 5 mm +- 30 %) in a 6 x 6 x 6 lattice above its floor with
+/// random velocities up to 0.3 m/s: they rain down, settle and rattle (lists, packing tests).
+/// Particle k gets material k % nmat (model.materials must hold that many).
+inline hopper::Particles raining_box(hopper::Model& model, unsigned seed, int nmat = 1, double L = 0.04) {
+    model.particle_particle = {0.9, 0.6, 0.01};
+    model.particle_wall = {0.9, 0.6, 0.05};
+    model.gravity = Vec3(0, 0, -9.81);
+    model.threads = 2;
+    model.walls = {plane_wall(Vec3(0, 0, 0), Vec3::UnitZ()), plane_wall(Vec3(0, 0, 0), Vec3::UnitX()),
+                   plane_wall(Vec3(L, 0, 0), -Vec3::UnitX()), plane_wall(Vec3(0, 0, 0), Vec3::UnitY()),
+                   plane_wall(Vec3(0, L, 0), -Vec3::UnitY())};
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(-1, 1);
+    hopper::Particles p;
+    std::uint32_t id = 0;
+    for (int iz = 0; iz < 6; ++iz)
+        for (int ix = 0; ix < 6; ++ix)
+            for (int iy = 0; iy < 6; ++iy, ++id)
+                p.add(Vec3(0.0035 + ix * 0.0062, 0.0035 + iy * 0.0062, 0.004 + iz * 0.008), Vec3(u(rng), u(rng), u(rng)) * 0.3,
+                      Vec3::Zero(), 0.005 * (1 + 0.3 * u(rng)), model.materials[0].density, std::uint16_t(id % std::uint32_t(nmat)), id);
+    return p;
 }
 
 /// Measured quantities of one impact, read step by step.

@@ -357,25 +357,8 @@ TEST(PairBatch, VectorPackGivesTheScalarBits) {
             const auto glass = material(1e8, 0.25, 2460);
             auto model = bare_model(glass, 2e-5);
             if (nmat == 2) model.materials.push_back(material(5e7, 0.3, 2460));
-            model.particle_particle = {0.9, 0.6, 0.01};
-            model.particle_wall = {0.9, 0.6, 0.05};
-            model.gravity = Vec3(0, 0, -9.81);
-            model.threads = 2;
             model.vector_pack = vec == 1;
-            const double L = 0.04;
-            model.walls = {plane_wall(Vec3(0, 0, 0), Vec3::UnitZ()), plane_wall(Vec3(0, 0, 0), Vec3::UnitX()),
-                           plane_wall(Vec3(L, 0, 0), -Vec3::UnitX()), plane_wall(Vec3(0, 0, 0), Vec3::UnitY()),
-                           plane_wall(Vec3(0, L, 0), -Vec3::UnitY())};
-            std::mt19937_64 rng(11);
-            std::uniform_real_distribution<double> u(-1, 1);
-            hopper::Particles p;
-            std::uint32_t id = 0;
-            for (int iz = 0; iz < 6; ++iz)
-                for (int ix = 0; ix < 6; ++ix)
-                    for (int iy = 0; iy < 6; ++iy)
-                        p.add(Vec3(0.0035 + ix * 0.0062, 0.0035 + iy * 0.0062, 0.004 + iz * 0.008), Vec3(u(rng), u(rng), u(rng)) * 0.3,
-                              Vec3::Zero(), 0.005 * (1 + 0.3 * u(rng)), glass.density, std::uint16_t(id % std::uint32_t(nmat)), id),
-                            ++id;
+            const auto p = raining_box(model, 11, nmat);
             hopper::Simulation sim(model, p);
             ASSERT_EQ(sim.vector_pack_active(), vec == 1);
             for (int s = 0; s < 12000; ++s) ASSERT_EQ(sim.step(), hopper::StepStatus::ok) << sim.report().cause;

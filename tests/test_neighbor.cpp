@@ -179,29 +179,13 @@ TEST(Neighbor, SpatialOrderIsTheStableCellOrder) {
 // The adaptive skin (each particle its own share, from its speed at the build) must keep every
 // touching pair on the list between rebuilds: particles rain into a box, settle and rattle;
 // every 10th step each touching pair (all-pairs search with no skin) and each particle touching a
-// wall must be listed. Fails if a
-// share were not honoured by the trigger, by the search reach or by the owner rule.
+// wall must be listed. Fails if a share were not honoured by the trigger, by the search reach or
+// by the owner rule.
 TEST(Neighbor, AdaptiveSkinListsEveryContact) {
     const auto glass = material(1e8, 0.25, 2460);
     auto model = bare_model(glass, 2e-5);
-    model.particle_particle = {0.9, 0.6, 0.01};
-    model.particle_wall = {0.9, 0.6, 0.05};
-    model.gravity = Vec3(0, 0, -9.81);
-    model.threads = 2;
     ASSERT_GT(model.skin_steps, 0) << "the adaptive skin is the default";
-    const double L = 0.04;
-    model.walls = {plane_wall(Vec3(0, 0, 0), Vec3::UnitZ()), plane_wall(Vec3(0, 0, 0), Vec3::UnitX()),
-                   plane_wall(Vec3(L, 0, 0), -Vec3::UnitX()), plane_wall(Vec3(0, 0, 0), Vec3::UnitY()),
-                   plane_wall(Vec3(0, L, 0), -Vec3::UnitY())};
-    std::mt19937_64 rng(5);
-    std::uniform_real_distribution<double> u(-1, 1);
-    hopper::Particles p;
-    std::uint32_t id = 0;
-    for (int iz = 0; iz < 6; ++iz)
-        for (int ix = 0; ix < 6; ++ix)
-            for (int iy = 0; iy < 6; ++iy)
-                p.add(Vec3(0.0035 + ix * 0.0062, 0.0035 + iy * 0.0062, 0.004 + iz * 0.008), Vec3(u(rng), u(rng), u(rng)) * 0.3,
-                      Vec3::Zero(), 0.005 * (1 + 0.3 * u(rng)), glass.density, 0, id++);
+    const auto p = raining_box(model, 5);
     hopper::Simulation sim(model, p);
     std::size_t checked = 0, touching = 0;
     double smin = 1, smax = 0;
