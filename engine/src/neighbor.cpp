@@ -110,10 +110,12 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
     std::vector<std::vector<Index>> tj(T);
     std::vector<std::vector<std::uint8_t>> timg(T);
     pool.parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
-        auto& J = tj[tid];
-        auto& IMG = timg[tid];
-        J.clear();
-        IMG.clear();
+        // Thread-local vectors, moved into place at the end: the headers of tj[0] and tj[1]
+        // share a cache line, and a push_back on them from two threads made that line bounce
+        // between the cores (a third of the search's time, per perf annotate).
+        std::vector<Index> J;
+        std::vector<std::uint8_t> IMG;
+        J.reserve(4 * (e - b));
         std::vector<std::pair<Index, std::uint8_t>> row;
         // Raw pointers: the row pushes below must not force reloads of the particle arrays.
         const Vec3* const X = p.x.data();
@@ -182,6 +184,8 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
                 if (periodic) IMG.push_back(row[r].second);
             }
         }
+        tj[tid] = std::move(J);
+        timg[tid] = std::move(IMG);
     });
     for (std::size_t i = 0; i < N; ++i) out.offset[i + 1] += out.offset[i];
     out.j.resize(out.offset[N]);
@@ -205,10 +209,8 @@ void build_wall_list(const Particles& p, const std::vector<Wall>& walls, double 
     std::vector<std::vector<std::uint16_t>> tw(T);
     std::vector<std::vector<Index>> te(T);
     pool.parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
-        auto& W = tw[tid];
-        auto& E = te[tid];
-        W.clear();
-        E.clear();
+        std::vector<std::uint16_t> W;  // thread-local (see build_pair_list)
+        std::vector<Index> E;
         std::vector<Index> tris;
         for (std::size_t i = b; i < e; ++i) {
             const double reach = p.radius[i] + (share ? share[i] : 0.5 * skin);
@@ -232,6 +234,8 @@ void build_wall_list(const Particles& p, const std::vector<Wall>& walls, double 
             }
             out.offset[i + 1] = count;
         }
+        tw[tid] = std::move(W);
+        te[tid] = std::move(E);
     });
     for (std::size_t i = 0; i < N; ++i) out.offset[i + 1] += out.offset[i];
     out.wall.resize(out.offset[N]);

@@ -395,7 +395,11 @@ void Simulation::force_pass() {
         if constexpr (Rec) FS = p_.force_sum.data();
         for (std::size_t i = b; i < e; ++i) { F[i].setZero(); Tq[i].setZero(); }
         if constexpr (Rec) std::fill(FS + b, FS + e, 0.0);
-        auto& ghosts = ghosts_[tid];
+        // A thread-local vector (its capacity kept in ghosts_ between passes): the headers of
+        // ghosts_[0] and ghosts_[1] share a cache line, which push_back from two threads
+        // would make bounce between the cores.
+        std::vector<Ghost> ghosts;
+        ghosts.swap(ghosts_[tid]);
         ghosts.clear();
         PairBatch& B = *batch_[tid];
         B.n = 0;
@@ -550,6 +554,7 @@ void Simulation::force_pass() {
             }
         }
         if (B.n) flush();
+        ghosts_[tid].swap(ghosts);
         thread_max_overlap_[tid] = maxov;
         thread_max_overlap_at_[tid] = maxat;
         thread_contacts_[tid] = ncont;
