@@ -1,8 +1,8 @@
 // The force pass's pack stage in AVX-512 (see pair_batch.h): the listed pairs are examined
 // eight at a time, flat over a block of rows, the touching ones appended to the batch with a
-// compress in registers. The positions and radii are read with scalar loads into lane arrays:
+// compress in registers. The positions and radii are read with scalar loads into registers:
 // vector gathers measured slower on the development machine (AMD EPYC, docs/performance.md),
-// and so were compressing stores to memory. The arithmetic is that of the scalar loop in
+// and so did lane arrays in memory (store forwarding) and compressing stores to memory. The arithmetic is that of the scalar loop in
 // simulation.cpp, operation for operation (this file is compiled with -ffp-contract=off: no
 // fused multiply-add), so both give the same bits; tests/test_contact.cpp runs a bed both ways.
 #include "hopper/pair_batch.h"
@@ -23,25 +23,27 @@ std::uint32_t pack_avx512(PairBatch& b, const PairSource& s, std::uint32_t k, st
     while (k < kend && n <= PairBatch::kLanes - 8) {
         const std::uint32_t left = kend - k;
         const int cnt = left >= 8 ? 8 : int(left);
-        alignas(64) double t[8][8];
+        // Indices of the eight lanes (lanes past the list's end read particle 0, masked off).
         alignas(32) std::uint32_t ti[8], tj[8], tk[8];
-        for (int q = 0; q < cnt; ++q) {
-            const std::uint32_t j = s.j[k + q], i = s.owner[k + q];
-            const double* xj = s.x + 3 * std::size_t(j);
-            const double* xi = s.x + 3 * std::size_t(i);
-            t[0][q] = xj[0]; t[1][q] = xj[1]; t[2][q] = xj[2]; t[3][q] = s.r[j];
-            t[4][q] = xi[0]; t[5][q] = xi[1]; t[6][q] = xi[2]; t[7][q] = s.r[i];
-            ti[q] = i; tj[q] = j; tk[q] = k + std::uint32_t(q);
-        }
-        for (int q = cnt; q < 8; ++q) {
-            for (int a = 0; a < 8; ++a) t[a][q] = 0.0;
-            ti[q] = tj[q] = tk[q] = 0;
+        for (int q = 0; q < 8; ++q) {
+            const bool in = q < cnt;
+            tj[q] = in ? s.j[k + q] : 0;
+            ti[q] = in ? s.owner[k + q] : 0;
+            tk[q] = k + std::uint32_t(q);
         }
         const __mmask8 valid = __mmask8((1u << cnt) - 1);
-        const __m512d dx = _mm512_sub_pd(_mm512_load_pd(t[0]), _mm512_load_pd(t[4]));
-        const __m512d dy = _mm512_sub_pd(_mm512_load_pd(t[1]), _mm512_load_pd(t[5]));
-        const __m512d dz = _mm512_sub_pd(_mm512_load_pd(t[2]), _mm512_load_pd(t[6]));
-        const __m512d rj = _mm512_load_pd(t[3]), ri = _mm512_load_pd(t[7]);
+        // Vectors built from scalar loads in registers (no store to memory and reload, which
+        // stalls on store forwarding).
+        const double* xj[8];
+        const double* xi[8];
+        for (int q = 0; q < 8; ++q) { xj[q] = s.x + 3 * std::size_t(tj[q]); xi[q] = s.x + 3 * std::size_t(ti[q]); }
+#define HOPPER_LANES(P, o) _mm512_setr_pd(P[0][o], P[1][o], P[2][o], P[3][o], P[4][o], P[5][o], P[6][o], P[7][o])
+        const __m512d dx = _mm512_sub_pd(HOPPER_LANES(xj, 0), HOPPER_LANES(xi, 0));
+        const __m512d dy = _mm512_sub_pd(HOPPER_LANES(xj, 1), HOPPER_LANES(xi, 1));
+        const __m512d dz = _mm512_sub_pd(HOPPER_LANES(xj, 2), HOPPER_LANES(xi, 2));
+#undef HOPPER_LANES
+        const __m512d rj = _mm512_setr_pd(s.r[tj[0]], s.r[tj[1]], s.r[tj[2]], s.r[tj[3]], s.r[tj[4]], s.r[tj[5]], s.r[tj[6]], s.r[tj[7]]);
+        const __m512d ri = _mm512_setr_pd(s.r[ti[0]], s.r[ti[1]], s.r[ti[2]], s.r[ti[3]], s.r[ti[4]], s.r[ti[5]], s.r[ti[6]], s.r[ti[7]]);
         // (dx dx + dy dy) + dz dz, as the scalar loop.
         const __m512d d2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
         const __m512d rs = _mm512_add_pd(ri, rj);
