@@ -215,3 +215,35 @@ TEST(Neighbor, AdaptiveSkinListsEveryContact) {
     EXPECT_GT(touching, 100 * checked) << "the bed should be dense";
     EXPECT_LT(smin, smax) << "the shares should differ with the speeds";
 }
+
+// A checkpoint resumed under the other kind of skin rebuilds its lists first: lists built with
+// thin shares must not be kept under a fixed skin's trigger of skin/2 (a particle could then move
+// into an unlisted contact), nor fixed-skin lists under the shares. The same kind resumes without
+// a rebuild (the next step is the saved run's).
+TEST(Neighbor, CheckpointUnderTheOtherSkinRebuilds) {
+    const auto glass = material(1e8, 0.25, 2460);
+    for (double saved : {40.0, 0.0})
+        for (double resumed : {40.0, 0.0}) {
+            auto model = bare_model(glass, 2e-5);
+            auto p = raining_box(model, 7);
+            model.skin_steps = saved;
+            hopper::Simulation a(model, p);
+            for (int s = 0; s < 200; ++s) ASSERT_EQ(a.step(), hopper::StepStatus::ok);
+            hopper::Archive ar;
+            a.save(ar);
+            model.skin_steps = resumed;
+            hopper::Simulation b(model, p);
+            ASSERT_EQ(b.load(ar), "");
+            const std::size_t before = b.profile().rebuilds;
+            // The first step after the load rebuilds when the kind changed, or when the saved
+            // run rebuilds at that step anyway.
+            const std::size_t a_before = a.profile().rebuilds;
+            ASSERT_EQ(a.step(), hopper::StepStatus::ok);
+            ASSERT_EQ(b.step(), hopper::StepStatus::ok);
+            const bool due = a.profile().rebuilds > a_before;
+            const bool rebuilt = b.profile().rebuilds > before;
+            EXPECT_EQ(rebuilt, due || (saved > 0) != (resumed > 0)) << "saved skin_steps " << saved << ", resumed " << resumed;
+            if ((saved > 0) == (resumed > 0)) EXPECT_EQ(a.state_hash(), b.state_hash()) << "the same kind resumes bit for bit";
+            EXPECT_EQ(b.skin_shares().size(), resumed > 0 ? b.particles().size() : 0u);
+        }
+}

@@ -919,8 +919,11 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
     // Each particle's share of the adaptive skin (older checkpoints: none, the lists are rebuilt).
     std::vector<double> sh;
     if (ar.find(pre + "skin_share") && !ar.get(pre + "skin_share", sh)) return ar.error();
+    // Lists built with other shares than this model's skin would honour are rebuilt: saved with
+    // a fixed skin and resumed with an adaptive one, or the other way round (a particle with a
+    // thin share could otherwise move skin/2 before the next rebuild).
+    const bool relist = model_.skin_steps > 0 ? sh.size() != N : !sh.empty();
     if (model_.skin_steps <= 0) sh.clear();
-    const bool relist = model_.skin_steps > 0 && sh.size() != N;
     share_ = std::move(sh);
     p_ = std::move(np);
     pairs_ = std::move(pl);
@@ -931,7 +934,7 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
     time_ = time;
     steps_ = steps;
     need_rebuild_ = need != 0;
-    if (relist) {  // saved with a fixed skin, resumed with an adaptive one
+    if (relist) {
         skin_ = default_skin();
         need_rebuild_ = true;
     }
