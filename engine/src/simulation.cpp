@@ -225,8 +225,8 @@ void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old) {
     build_wall_list(p_, model_.walls, skin_, *pool_, wfresh, share);
     if (parts_.tangential) {
         transfer_history(pairs_, *map, fresh, pool_.get());
-            transfer_history(wlist_, *map, wfresh);
-        }
+        transfer_history(wlist_, *map, wfresh);
+    }
     pairs_ = std::move(fresh);
     wlist_ = std::move(wfresh);
     x_at_build_ = p_.x;
@@ -241,7 +241,7 @@ void Simulation::balance_rows() {
     // checks (zeroing, gravity, the kick), a wall candidate two. Blocks by particle count
     // alone leave one thread waiting where the other has the dense bed and the walls.
     const std::size_t N = p_.size();
-    // The vector stages walk the list flat and read each pair's row here.
+    // The vector pack walks the list flat and reads each pair's row here.
     if (pack_fn_ && pairs_.offset.size() == N + 1) {
         pair_owner_.resize(pairs_.j.size());
         for (std::size_t i = 0; i < N; ++i) std::fill(pair_owner_.begin() + pairs_.offset[i], pair_owner_.begin() + pairs_.offset[i + 1], Index(i));
@@ -427,10 +427,8 @@ void Simulation::force_pass() {
         const Index* OFF = pairs_.offset.data();
         Vec3* H = Tang ? pairs_.hist.data() : nullptr;
         const PairConstants* PP = pp_.data();
-        // The AVX-512 pack (flat over the rows' pairs), where available and the indices fit
-        // 32 bits three times over.
-        const bool vec = !Per && pack_fn_ && pair_owner_.size() == pairs_.j.size() && 3 * std::size_t(N) < (std::size_t(1) << 32) &&
-                         3 * pairs_.j.size() < (std::size_t(1) << 32);
+        // The AVX-512 pack (flat over the rows' pairs), where available.
+        const bool vec = !Per && pack_fn_ && pair_owner_.size() == pairs_.j.size();
         PairSource src;
         if (vec) {
             static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 arrays are read as 3 doubles per entry");
@@ -789,7 +787,8 @@ Energies Simulation::energies() const {
 }
 
 std::size_t Simulation::scratch_bytes() const {
-    std::size_t b = x_at_build_.capacity() * sizeof(Vec3) + share_.capacity() * sizeof(double);
+    std::size_t b = x_at_build_.capacity() * sizeof(Vec3) + share_.capacity() * sizeof(double) +
+                    pair_owner_.capacity() * sizeof(Index);
     b += batch_.size() * sizeof(PairBatch);
     for (const auto& v : ghosts_) b += v.capacity() * sizeof(Ghost);
     return b;

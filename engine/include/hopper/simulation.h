@@ -101,7 +101,7 @@ public:
     const LawParts& parts() const { return parts_; }
     /// True where the force pass packs the touching pairs with the AVX-512 stage (Model::vector_pack).
     bool vector_pack_active() const { return pack_fn_ != nullptr; }
-    /// Bytes of the per-thread buffers and the positions at the last build.
+    /// Bytes of the per-thread buffers, the positions and skin shares at the last build and the pairs' owners.
     std::size_t scratch_bytes() const;
 
     /// What went wrong in the last step (status ok if nothing).
