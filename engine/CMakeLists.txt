@@ -18,8 +18,8 @@ target_link_libraries(engine PUBLIC Eigen3::Eigen Threads::Threads)
 # single result: nothing reads errno or the floating-point exception flags). Check with
 # -fopt-info-vec: every variant's lane loop is vectorised for baseline x86-64, AVX2 and AVX-512.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/pair_batch.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math")
-# The vector pack and gather stages must round as the scalar loop of simulation.cpp does (same
-# bits either way): no contraction of a multiply and an add into one fused operation.
+# The vector pack stage must round as the scalar loop of simulation.cpp does (same bits either
+# way): no contraction of a multiply and an add into one fused operation.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/pair_pack.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 
 # Scene files (TOML) and the parameter records behind them.

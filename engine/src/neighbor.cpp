@@ -110,9 +110,9 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
     std::vector<std::vector<Index>> tj(T);
     std::vector<std::vector<std::uint8_t>> timg(T);
     pool.parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
-        // Thread-local vectors, moved into place at the end: the headers of tj[0] and tj[1]
-        // share a cache line, and a push_back on them from two threads made that line bounce
-        // between the cores (a third of the search's time, per perf annotate).
+        // Thread-local vectors, moved into place at the end, so that the two threads'
+        // push_backs do not write the headers of tj[0] and tj[1], which share a cache line
+        // (measured neutral here; docs/performance.md).
         std::vector<Index> J;
         std::vector<std::uint8_t> IMG;
         J.reserve(4 * (e - b));

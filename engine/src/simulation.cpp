@@ -66,6 +66,14 @@ Simulation::Simulation(Model model, Particles particles)
 
 Simulation::~Simulation() = default;
 
+namespace {
+// The six pair constants of one lane of a contact batch.
+inline void put_constants(PairBatch& B, int l, const PairConstants& pc) {
+    B.ys[l] = pc.y_star; B.gs[l] = pc.g_star; B.damp[l] = pc.damp;
+    B.mus[l] = pc.mu_s; B.mur[l] = pc.mu_r; B.ton[l] = pc.t_over_n;
+}
+}  // namespace
+
 double Simulation::default_skin() const {
     if (model_.skin > 0) return model_.skin;
     double mean = 0;
@@ -115,7 +123,7 @@ void Simulation::setup_constants() {
     batch_fn_ = pair_batch_kernel(parts_.tangential, parts_.rolling, parts_.clamp_normal);
     const bool had_vec = pack_fn_ != nullptr;
     pack_fn_ = model_.vector_pack && !per ? pair_pack_kernel() : nullptr;
-    if ((pack_fn_ != nullptr) != had_vec) balance_rows();  // the vector pack reads each pair's owner
+    if ((pack_fn_ != nullptr) != had_vec) lists_changed();  // the vector pack reads each pair's owner
     pass_ = table[(parts_.tangential ? 16 : 0) + (parts_.rolling ? 8 : 0) +
                   (parts_.record_force ? 4 : 0) + (per ? 2 : 0) + (parts_.clamp_normal ? 1 : 0)];
     reset_energy_guard();  // a live change of the contact law changes the elastic energy
@@ -230,18 +238,16 @@ void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old) {
     pairs_ = std::move(fresh);
     wlist_ = std::move(wfresh);
     x_at_build_ = p_.x;
-    balance_rows();
+    lists_changed();
     need_rebuild_ = false;
     ++prof_.rebuilds;
     prof_.t_neighbor += seconds_since(t0);
 }
 
-void Simulation::balance_rows() {
-    // Blocks of rows of about equal work for the force passes: a particle costs about two pair
-    // checks (zeroing, gravity, the kick), a wall candidate two. Blocks by particle count
-    // alone leave one thread waiting where the other has the dense bed and the walls.
+void Simulation::lists_changed() {
+    // What follows from the lists: each pair's row for the vector pack (it walks the list
+    // flat), and the row blocks of the force passes.
     const std::size_t N = p_.size();
-    // The vector pack walks the list flat and reads each pair's row here.
     if (pack_fn_ && pairs_.offset.size() == N + 1) {
         pair_owner_.resize(pairs_.j.size());
         for (std::size_t i = 0; i < N; ++i) std::fill(pair_owner_.begin() + pairs_.offset[i], pair_owner_.begin() + pairs_.offset[i + 1], Index(i));
@@ -249,6 +255,14 @@ void Simulation::balance_rows() {
         pair_owner_.clear();
         pair_owner_.shrink_to_fit();
     }
+    balance_rows();
+}
+
+void Simulation::balance_rows() {
+    // Blocks of rows of about equal work for the force passes: a particle costs about two pair
+    // checks (zeroing, gravity, the kick), a wall candidate two. Blocks by particle count
+    // alone leave one thread waiting where the other has the dense bed and the walls.
+    const std::size_t N = p_.size();
     const int T = pool_->serial(N) ? 1 : pool_->size();
     split_.assign(std::size_t(T) + 1, N);
     split_[0] = 0;
@@ -333,7 +347,7 @@ void Simulation::remove_particles(const std::vector<char>& keep) {
     wlist_.wall.resize(w);
     wlist_.elem.resize(w);
     if (wtang) wlist_.hist.resize(w);
-    balance_rows();
+    lists_changed();
     prof_.t_neighbor += seconds_since(t0);
 }
 
@@ -395,9 +409,9 @@ void Simulation::force_pass() {
         if constexpr (Rec) FS = p_.force_sum.data();
         for (std::size_t i = b; i < e; ++i) { F[i].setZero(); Tq[i].setZero(); }
         if constexpr (Rec) std::fill(FS + b, FS + e, 0.0);
-        // A thread-local vector (its capacity kept in ghosts_ between passes): the headers of
-        // ghosts_[0] and ghosts_[1] share a cache line, which push_back from two threads
-        // would make bounce between the cores.
+        // A thread-local vector (its capacity kept in ghosts_ between passes), so that the two
+        // threads' push_backs do not write the headers of ghosts_[0] and ghosts_[1], which
+        // share a cache line (measured neutral here; docs/performance.md).
         std::vector<Ghost> ghosts;
         ghosts.swap(ghosts_[tid]);
         ghosts.clear();
@@ -407,10 +421,7 @@ void Simulation::force_pass() {
         const bool uniform = nm == 1;
         if (uniform) {
             const PairConstants& pc = pp_[0];
-            for (int l = 0; l < PairBatch::kLanes; ++l) {
-                B.ys[l] = pc.y_star; B.gs[l] = pc.g_star; B.damp[l] = pc.damp;
-                B.mus[l] = pc.mu_s; B.mur[l] = pc.mu_r; B.ton[l] = pc.t_over_n;
-            }
+            for (int l = 0; l < PairBatch::kLanes; ++l) put_constants(B, l, pc);
         }
         const Index lo = Index(b), hi = Index(e);
         double maxov = 0;
@@ -452,11 +463,7 @@ void Simulation::force_pass() {
                         const Vec3& h = H[B.k[m]];
                         B.hx[m] = h.x(); B.hy[m] = h.y(); B.hz[m] = h.z();
                     }
-                    if (!uniform) {
-                        const PairConstants& pc = PP[std::size_t(MAT[i]) * nm + MAT[j]];
-                        B.ys[m] = pc.y_star; B.gs[m] = pc.g_star; B.damp[m] = pc.damp;
-                        B.mus[m] = pc.mu_s; B.mur[m] = pc.mu_r; B.ton[m] = pc.t_over_n;
-                    }
+                    if (!uniform) put_constants(B, m, PP[std::size_t(MAT[i]) * nm + MAT[j]]);
                 }
             }
             // Whole vectors of eight lanes (the lanes past n hold an earlier batch's inputs,
@@ -542,11 +549,7 @@ void Simulation::force_pass() {
                     const Vec3& wj = W[j];
                     B.wix[m] = wi.x(); B.wiy[m] = wi.y(); B.wiz[m] = wi.z();
                     B.wjx[m] = wj.x(); B.wjy[m] = wj.y(); B.wjz[m] = wj.z();
-                    if (!uniform) {
-                        const PairConstants& pc = PP[row + MAT[j]];
-                        B.ys[m] = pc.y_star; B.gs[m] = pc.g_star; B.damp[m] = pc.damp;
-                        B.mus[m] = pc.mu_s; B.mur[m] = pc.mu_r; B.ton[m] = pc.t_over_n;
-                    }
+                    if (!uniform) put_constants(B, m, PP[row + MAT[j]]);
                 }
                 B.n = l;
             }
@@ -943,7 +946,7 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
     n_contacts_ = contacts;
     max_overlap_at_ = Index(at);
     report_ = StepReport{};
-    balance_rows();  // the row blocks follow the lists (the uninterrupted run set them from the same lists)
+    lists_changed();  // the row blocks follow the lists (the uninterrupted run set them from the same lists)
     return "";
 }
 

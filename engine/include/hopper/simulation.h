@@ -190,15 +190,17 @@ private:
     std::vector<double> thread_max_overlap_;
     std::vector<std::size_t> thread_contacts_;
     std::vector<char> thread_nonfinite_;
-    bool kick_ = false;
+    bool kick_ = false;  ///< the force pass also applies the step's closing half kick
     // Row blocks of the force passes, one per thread, of about equal work (set at each rebuild).
     std::vector<std::size_t> split_;
+    /// After the lists changed (rebuild, compaction, load): the pairs' owners and the row blocks.
+    void lists_changed();
     void balance_rows();
     template <class F>
     void for_rows(std::size_t n, F&& fn) {
         if (pool_->serial(n)) { fn(std::size_t(0), n, 0); return; }
         pool_->run([&](int tid) { fn(split_[tid], split_[tid + 1], tid); });
-    }  ///< the force pass also applies the step's closing half kick
+    }
     double max_overlap_ = 0;
     std::size_t n_contacts_ = 0;
     std::vector<Index> thread_max_overlap_at_;
