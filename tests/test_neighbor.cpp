@@ -163,17 +163,38 @@ TEST(Neighbor, SpatialOrderIsTheStableCellOrder) {
             p.add(Vec3(spread * u(), spread * u(), 0.05 * u()), Vec3::Zero(), Vec3::Zero(), 0.005, 2460, 0, std::uint64_t(i));
         const double cell = 0.0055;
         const auto order = hopper::spatial_order(p, cell);
-        Vec3 lo = p.x[0];
-        for (const auto& x : p.x) lo = lo.cwiseMin(x);
+        Vec3 lo = p.x[0], hi = p.x[0];
+        for (const auto& x : p.x) { lo = lo.cwiseMin(x); hi = hi.cwiseMax(x); }
+        // Major axis: the longest extent; the run axis (fastest varying): the shortest.
+        std::array<int, 3> ax{0, 1, 2};
+        const Vec3 ext = hi - lo;
+        std::stable_sort(ax.begin(), ax.end(), [&](int a, int b) { return ext[a] < ext[b]; });
+        EXPECT_EQ(hopper::grid_axes(p), ax);
+        if (spread > 1) EXPECT_EQ(ax[0], 2) << "the thin axis (z) is the run axis";
         auto key = [&](hopper::Index i) {
             const Vec3 c = (p.x[i] - lo) / cell;
-            return std::array<std::uint64_t, 3>{std::uint64_t(c.z()), std::uint64_t(c.y()), std::uint64_t(c.x())};
+            return std::array<std::uint64_t, 3>{std::uint64_t(c[ax[2]]), std::uint64_t(c[ax[1]]), std::uint64_t(c[ax[0]])};
         };
         std::vector<hopper::Index> ref(p.size());
         std::iota(ref.begin(), ref.end(), hopper::Index(0));
         std::stable_sort(ref.begin(), ref.end(), [&](hopper::Index a, hopper::Index b) { return key(a) < key(b); });
         EXPECT_EQ(order, ref) << "spread " << spread;
     }
+}
+
+// The major axis of the cell order is the longest extent of the particles (a block of the
+// order then meets the next block across the smallest section), the run axis the shortest.
+TEST(Neighbor, GridAxesFollowTheExtents) {
+    auto line = [](const Vec3& step) {
+        hopper::Particles p;
+        for (int i = 0; i < 10; ++i) p.add(double(i) * step, Vec3::Zero(), Vec3::Zero(), 0.005, 2460, 0, std::uint32_t(i));
+        p.add(Vec3(0.001, 0.002, 0.003), Vec3::Zero(), Vec3::Zero(), 0.005, 2460, 0, 10);
+        return p;
+    };
+    EXPECT_EQ(hopper::grid_axes(line(Vec3(0.01, 0.002, 0.001))), (std::array<int, 3>{2, 1, 0}));  // long along x
+    EXPECT_EQ(hopper::grid_axes(line(Vec3(0.001, 0.002, 0.01))), (std::array<int, 3>{0, 1, 2}));  // a column
+    EXPECT_EQ(hopper::grid_axes(line(Vec3(0.002, 0.01, 0.001))), (std::array<int, 3>{2, 0, 1}));
+    EXPECT_EQ(hopper::grid_axes(hopper::Particles{}), (std::array<int, 3>{0, 1, 2}));
 }
 
 // The adaptive skin (each particle its own share, from its speed at the build) must keep every

@@ -14,6 +14,9 @@ struct Grid {
     Vec3 lo;
     Vec3 cell;                 // per-axis cell size
     std::array<int, 3> n{1, 1, 1};
+    // Axes from fastest to slowest varying cell index (grid_axes): the run axis, whose cells
+    // are contiguous in the sorted items, then the middle and the major axis.
+    std::array<int, 3> ax{0, 1, 2};
     std::vector<Index> start;  // size ncell+1
     std::vector<Index> items;  // particle indices sorted by cell, then by index
 
@@ -21,8 +24,9 @@ struct Grid {
         int c = int(std::floor((x - lo[a]) / cell[a]));
         return std::clamp(c, 0, n[a] - 1);
     }
-    std::size_t index(int x, int y, int z) const {
-        return (std::size_t(z) * n[1] + y) * n[0] + x;
+    /// Cell index of the cell coordinates along the run, middle and major axes.
+    std::size_t index(int run, int mid, int major) const {
+        return (std::size_t(major) * n[ax[1]] + mid) * n[ax[0]] + run;
     }
 };
 
@@ -85,6 +89,8 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
             g.n[a] = int(std::floor(ext[a] / c)) + 1;
         }
     }
+    g.ax = grid_axes(p);
+    const int A0 = g.ax[0], A1 = g.ax[1], A2 = g.ax[2];
     const std::size_t ncell = std::size_t(g.n[0]) * g.n[1] * g.n[2];
     stats.cells = ncell;
     stats.cell_size = c;
@@ -94,7 +100,7 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
     g.start.assign(ncell + 1, 0);
     for (std::size_t i = 0; i < N; ++i) {
         const auto& x = p.x[i];
-        const std::size_t ci = g.index(g.coord(x[0], 0), g.coord(x[1], 1), g.coord(x[2], 2));
+        const std::size_t ci = g.index(g.coord(x[A0], A0), g.coord(x[A1], A1), g.coord(x[A2], A2));
         cell_of[i] = Index(ci);
         ++g.start[ci + 1];
     }
@@ -138,16 +144,22 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
                 }
             }
             std::size_t nrow = 0;
-            for (int zz = c0[2]; zz <= c1[2]; ++zz) {
-                int z = zz, sz = 0;
-                if (dom.periodic[2]) { if (z < 0) { z += g.n[2]; sz = -1; } else if (z >= g.n[2]) { z -= g.n[2]; sz = 1; } }
-                for (int yy = c0[1]; yy <= c1[1]; ++yy) {
-                    int y = yy, sy = 0;
-                    if (dom.periodic[1]) { if (y < 0) { y += g.n[1]; sy = -1; } else if (y >= g.n[1]) { y -= g.n[1]; sy = 1; } }
-                    // Cells along x are contiguous in the sorted items: scan each run of
-                    // cells [x0, x1] in one loop (a periodic x range that wraps gives two runs).
+            // Image shift per axis (periodic axes): -1, 0 or +1 period.
+            int sh[3] = {0, 0, 0};
+            for (int zz = c0[A2]; zz <= c1[A2]; ++zz) {
+                int z = zz;
+                sh[A2] = 0;
+                if (dom.periodic[A2]) { if (z < 0) { z += g.n[A2]; sh[A2] = -1; } else if (z >= g.n[A2]) { z -= g.n[A2]; sh[A2] = 1; } }
+                for (int yy = c0[A1]; yy <= c1[A1]; ++yy) {
+                    int y = yy;
+                    sh[A1] = 0;
+                    if (dom.periodic[A1]) { if (y < 0) { y += g.n[A1]; sh[A1] = -1; } else if (y >= g.n[A1]) { y -= g.n[A1]; sh[A1] = 1; } }
+                    // Cells along the run axis are contiguous in the sorted items: scan each
+                    // run of cells [x0, x1] in one loop (a periodic range that wraps is
+                    // scanned cell by cell).
                     auto scan = [&](int x0, int x1, int sx) {
-                        const std::uint8_t code = std::uint8_t((sx + 1) + 3 * (sy + 1) + 9 * (sz + 1));
+                        sh[A0] = sx;
+                        const std::uint8_t code = std::uint8_t((sh[0] + 1) + 3 * (sh[1] + 1) + 9 * (sh[2] + 1));
                         const Vec3 shift = periodic ? image_shift(code, L) : Vec3::Zero();
                         const Index qb = START[g.index(x0, y, z)], qe = START[g.index(x1, y, z) + 1];
                         if (row.size() < nrow + (qe - qb)) row.resize(2 * (nrow + (qe - qb)));
@@ -165,12 +177,12 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
                             nrow += std::size_t(own & near);
                         }
                     };
-                    if (!dom.periodic[0]) {
-                        scan(c0[0], c1[0], 0);
+                    if (!dom.periodic[A0]) {
+                        scan(c0[A0], c1[A0], 0);
                     } else {
-                        for (int xx = c0[0]; xx <= c1[0]; ++xx) {
+                        for (int xx = c0[A0]; xx <= c1[A0]; ++xx) {
                             int x = xx, sx = 0;
-                            if (x < 0) { x += g.n[0]; sx = -1; } else if (x >= g.n[0]) { x -= g.n[0]; sx = 1; }
+                            if (x < 0) { x += g.n[A0]; sx = -1; } else if (x >= g.n[A0]) { x -= g.n[A0]; sx = 1; }
                             scan(x, x, sx);
                         }
                     }
@@ -294,18 +306,30 @@ void transfer_history(const WallList& old, const std::vector<std::int64_t>& new_
     }
 }
 
+std::array<int, 3> grid_axes(const Particles& p) {
+    std::array<int, 3> ax{0, 1, 2};
+    if (p.size() == 0) return ax;
+    Vec3 lo = p.x[0], hi = p.x[0];
+    for (const auto& x : p.x) { lo = lo.cwiseMin(x); hi = hi.cwiseMax(x); }
+    const Vec3 ext = hi - lo;
+    // Shortest extent first, longest last; equal extents keep x, y, z order.
+    std::stable_sort(ax.begin(), ax.end(), [&](int a, int b) { return ext[a] < ext[b]; });
+    return ax;
+}
+
 std::vector<Index> spatial_order(const Particles& p, double cell) {
     const std::size_t N = p.size();
     std::vector<Index> order(N);
     if (N == 0) return order;
     Vec3 lo = p.x[0];
     for (const auto& x : p.x) lo = lo.cwiseMin(x);
+    const std::array<int, 3> ax = grid_axes(p);
     std::vector<std::uint64_t> key(N);
     for (std::size_t i = 0; i < N; ++i) {
         const Vec3 c = (p.x[i] - lo) / cell;
-        const auto cx = std::uint64_t(std::min(c.x(), 1048575.0)), cy = std::uint64_t(std::min(c.y(), 1048575.0)),
-                   cz = std::uint64_t(std::min(c.z(), 1048575.0));
-        key[i] = (cz << 40) | (cy << 20) | cx;
+        const auto c0 = std::uint64_t(std::min(c[ax[0]], 1048575.0)), c1 = std::uint64_t(std::min(c[ax[1]], 1048575.0)),
+                   c2 = std::uint64_t(std::min(c[ax[2]], 1048575.0));
+        key[i] = (c2 << 40) | (c1 << 20) | c0;
     }
     // A counting sort by cell where the cells are few (the bed: about one per particle), which
     // gives exactly the stable order of the sort by key below, in linear time.

@@ -81,6 +81,65 @@ std::uint32_t pack_avx512(PairBatch& b, const PairSource& s, std::uint32_t k, st
     return k;
 }
 
+// Rows of three doubles (Vec3 arrays) of eight particles, loaded with masked 256-bit loads (the
+// fourth lane is not read, so the last particle of an array is safe), turned into one vector
+// per component.
+__attribute__((target("avx512f,avx512dq,avx512vl,avx2")))
+inline void rows3(const double* base, const std::uint32_t* idx, __m512d& X, __m512d& Y, __m512d& Z) {
+    __m256d r[8];
+    for (int q = 0; q < 8; ++q) r[q] = _mm256_maskz_loadu_pd(0x7, base + 3 * std::size_t(idx[q]));
+    const __m512d a0 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[0]), r[4], 1);
+    const __m512d a1 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[1]), r[5], 1);
+    const __m512d a2 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[2]), r[6], 1);
+    const __m512d a3 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[3]), r[7], 1);
+    // t0: x0 x1 z0 z1 | x4 x5 z4 z5, t1: y0 y1 . . | y4 y5 . ., t2, t3 the same for 2, 3, 6, 7.
+    const __m512d t0 = _mm512_unpacklo_pd(a0, a1), t1 = _mm512_unpackhi_pd(a0, a1);
+    const __m512d t2 = _mm512_unpacklo_pd(a2, a3), t3 = _mm512_unpackhi_pd(a2, a3);
+    const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13), hi = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+    X = _mm512_permutex2var_pd(t0, lo, t2);
+    Z = _mm512_permutex2var_pd(t0, hi, t2);
+    Y = _mm512_permutex2var_pd(t1, lo, t3);
+}
+
+__attribute__((target("avx512f,avx512dq,avx512vl,avx2")))
+inline __m512d lanes(const double* a, const std::uint32_t* idx) {
+    return _mm512_setr_pd(a[idx[0]], a[idx[1]], a[idx[2]], a[idx[3]], a[idx[4]], a[idx[5]], a[idx[6]], a[idx[7]]);
+}
+
+__attribute__((target("avx512f,avx512dq,avx512vl,avx2")))
+void gather_avx512(PairBatch& b, const BodySource& s) {
+    const int n = b.n;
+    for (int m = 0; m < n; m += 8) {
+        // Lanes past n hold indices of an earlier batch, perhaps of particles since removed:
+        // they read particle i of lane 0 instead (their results are not read).
+        alignas(32) std::uint32_t ti[8], tj[8], tk[8];
+        for (int q = 0; q < 8; ++q) {
+            const bool in = m + q < n;
+            ti[q] = in ? b.i[m + q] : b.i[0];
+            tj[q] = in ? b.j[m + q] : b.i[0];
+            tk[q] = in ? b.k[m + q] : b.k[0];
+        }
+        __m512d xi, yi, zi, xj, yj, zj;
+        rows3(s.v, ti, xi, yi, zi);
+        rows3(s.v, tj, xj, yj, zj);
+        _mm512_storeu_pd(b.vx + m, _mm512_sub_pd(xi, xj));
+        _mm512_storeu_pd(b.vy + m, _mm512_sub_pd(yi, yj));
+        _mm512_storeu_pd(b.vz + m, _mm512_sub_pd(zi, zj));
+        rows3(s.w, ti, xi, yi, zi);
+        rows3(s.w, tj, xj, yj, zj);
+        _mm512_storeu_pd(b.wix + m, xi); _mm512_storeu_pd(b.wiy + m, yi); _mm512_storeu_pd(b.wiz + m, zi);
+        _mm512_storeu_pd(b.wjx + m, xj); _mm512_storeu_pd(b.wjy + m, yj); _mm512_storeu_pd(b.wjz + m, zj);
+        _mm512_storeu_pd(b.mi + m, lanes(s.m, ti));
+        _mm512_storeu_pd(b.mj + m, lanes(s.m, tj));
+        _mm512_storeu_pd(b.ii + m, lanes(s.iinv, ti));
+        _mm512_storeu_pd(b.ij + m, lanes(s.iinv, tj));
+        if (s.hist) {
+            rows3(s.hist, tk, xi, yi, zi);
+            _mm512_storeu_pd(b.hx + m, xi); _mm512_storeu_pd(b.hy + m, yi); _mm512_storeu_pd(b.hz + m, zi);
+        }
+    }
+}
+
 bool has_avx512() {
     __builtin_cpu_init();
     return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl");
@@ -88,6 +147,14 @@ bool has_avx512() {
 
 }  // namespace
 #endif
+
+PairGatherFn pair_gather_kernel() {
+#ifdef HOPPER_PACK_AVX512
+    static const bool ok = has_avx512();
+    if (ok) return &gather_avx512;
+#endif
+    return nullptr;
+}
 
 PairPackFn pair_pack_kernel() {
 #ifdef HOPPER_PACK_AVX512

@@ -123,6 +123,7 @@ void Simulation::setup_constants() {
     batch_fn_ = pair_batch_kernel(parts_.tangential, parts_.rolling, parts_.clamp_normal);
     const bool had_vec = pack_fn_ != nullptr;
     pack_fn_ = model_.vector_pack && !per ? pair_pack_kernel() : nullptr;
+    gather_fn_ = pack_fn_ ? pair_gather_kernel() : nullptr;
     if ((pack_fn_ != nullptr) != had_vec) lists_changed();  // the vector pack reads each pair's owner
     pass_ = table[(parts_.tangential ? 16 : 0) + (parts_.rolling ? 8 : 0) +
                   (parts_.record_force ? 4 : 0) + (per ? 2 : 0) + (parts_.clamp_normal ? 1 : 0)];
@@ -446,8 +447,15 @@ void Simulation::force_pass() {
             src.x = reinterpret_cast<const double*>(X); src.r = R;
             src.owner = pair_owner_.data(); src.j = J; src.hist = Tang ? reinterpret_cast<double*>(H) : nullptr;
         }
+        BodySource bsrc;
+        bsrc.v = reinterpret_cast<const double*>(V); bsrc.w = reinterpret_cast<const double*>(W);
+        bsrc.m = M; bsrc.iinv = IINV; bsrc.hist = Tang ? reinterpret_cast<const double*>(H) : nullptr;
         auto flush = [&] {
-            if (vec) {
+            if (vec && gather_fn_) {
+                gather_fn_(B, bsrc);
+                if (!uniform)
+                    for (int m = 0; m < B.n; ++m) put_constants(B, m, PP[std::size_t(MAT[B.i[m]]) * nm + MAT[B.j[m]]]);
+            } else if (vec) {
                 // The per-contact inputs of the packed pairs (scalar loads: vector gathers
                 // measured slower).
                 for (int m = 0; m < B.n; ++m) {
@@ -696,7 +704,10 @@ StepStatus Simulation::step() {
     std::vector<char> moved(pool_->size(), 0);
     const double* share = share_.size() == N ? share_.data() : nullptr;
     if (model_.skin_steps > 0 && !share) need_rebuild_ = true;
-    pool_->parallel_for(N, [&](std::size_t b, std::size_t e, int tid) {
+    // The rows of the force passes: each thread drifts the particles whose forces it writes
+    // (a particle's data crossing between the two cores costs more than the drift itself).
+    if (split_.size() != std::size_t(pool_->serial(N) ? 1 : pool_->size()) + 1 || split_.back() != N) balance_rows();
+    for_rows(N, [&](std::size_t b, std::size_t e, int tid) {
         bool any = false;
         for (std::size_t i = b; i < e; ++i) {
             p_.v[i] += (half * p_.inv_mass[i]) * p_.f[i];

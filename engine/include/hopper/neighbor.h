@@ -75,8 +75,16 @@ void transfer_history(const PairList& old, const std::vector<std::int64_t>& new_
 void transfer_history(const WallList& old, const std::vector<std::int64_t>& new_to_old,
                       WallList& fresh);
 
-/// A permutation that orders particles by grid cell (z, then y, then x) for memory locality:
-/// new index k holds old particle order[k]. Deterministic; ties keep the old order.
+/// The axes of the cell order, from the fastest to the slowest varying: by the particles'
+/// extent, shortest first and longest last (equal extents: x, y, z). The longest axis is the
+/// major one, so that a contiguous block of the order (one thread's rows) meets the next block
+/// across the smallest section of the bed: in a hopper, a vertical plane, not a horizontal one
+/// (docs/performance.md: the particles near the cut are read by both threads every step).
+std::array<int, 3> grid_axes(const Particles& p);
+
+/// A permutation that orders particles by grid cell (major axis of grid_axes(), then the
+/// middle, then the run axis) for memory locality: new index k holds old particle order[k].
+/// Deterministic; ties keep the old order.
 std::vector<Index> spatial_order(const Particles& p, double cell);
 
 /// Reference all-pairs search (for tests): every pair with distance < r_i + r_j + skin (or,

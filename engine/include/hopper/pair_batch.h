@@ -155,6 +155,23 @@ using PairPackFn = std::uint32_t (*)(PairBatch& b, const PairSource& src, std::u
 /// by row in scalar code).
 PairPackFn pair_pack_kernel();
 
+/// What the gather stage reads for each packed contact: velocities and angular velocities (Vec3
+/// arrays as 3 doubles per particle), masses, inverse moments of inertia, the springs (3
+/// doubles per pair, null without friction).
+struct BodySource {
+    const double* v = nullptr;
+    const double* w = nullptr;
+    const double* m = nullptr;
+    const double* iinv = nullptr;
+    const double* hist = nullptr;
+};
+/// Gather stage: fills the per-contact inputs (v_i - v_j, w_i, w_j, masses, inverse moments
+/// of inertia, springs) of the batch's lanes [0, n rounded up to 8) from i, j, k. The same
+/// figures as the scalar loads, bit for bit.
+using PairGatherFn = void (*)(PairBatch& b, const BodySource& src);
+/// The AVX-512 gather stage where this CPU has AVX-512, else null.
+PairGatherFn pair_gather_kernel();
+
 /// The kernel for these parts, built for the best instruction set this CPU has.
 PairBatchFn pair_batch_kernel(bool tang, bool roll, bool clamp);
 /// Name of the instruction set pair_batch_kernel() picked ("avx512", "avx2", "baseline").

@@ -184,6 +184,7 @@ private:
     };
     std::vector<std::unique_ptr<PairBatch>> batch_;
     PairPackFn pack_fn_ = nullptr;       ///< the AVX-512 pack stage, if used
+    PairGatherFn gather_fn_ = nullptr;   ///< the AVX-512 gather stage (with the pack stage)
     std::vector<Index> pair_owner_;      ///< row of each listed pair (for the vector pack)
     std::vector<std::vector<Ghost>> ghosts_;
     void (*batch_fn_)(PairBatch&, double) = nullptr;
