@@ -152,20 +152,25 @@ TEST(Neighbor, RemovalCompactsTheListsExactlyLikeARebuild) {
     EXPECT_EQ(a.state_hash(), b.state_hash());
 }
 
-// spatial_order: the counting sort by cell gives exactly the stable sort by (z, y, x) cell key,
-// for a dense cloud (counting sort) and a sparse one (particles far apart: the sort by key).
-TEST(Neighbor, SpatialOrderIsTheStableCellOrder) {
+// grid_order: the stable sort by the neighbour grid's cell key (major axis: the longest extent,
+// run axis: the shortest), and particles in that order make the search see them in cell order.
+TEST(Neighbor, GridOrderIsTheStableCellOrder) {
     for (double spread : {0.05, 50.0}) {
         hopper::Particles p;
         std::uint64_t s = 12345;
         auto u = [&] { s = s * 6364136223846793005ull + 1442695040888963407ull; return double(s >> 11) / 9007199254740992.0; };
         for (int i = 0; i < 3000; ++i)
             p.add(Vec3(spread * u(), spread * u(), 0.05 * u()), Vec3::Zero(), Vec3::Zero(), 0.005, 2460, 0, std::uint64_t(i));
-        const double cell = 0.0055;
-        const auto order = hopper::spatial_order(p, cell);
+        hopper::Domain dom;
+        const double skin = 0.0005;
+        hopper::ThreadPool pool(1);
+        hopper::PairList list;
+        const auto stats = hopper::build_pair_list(p, dom, skin, pool, list);
+        EXPECT_EQ(stats.in_cell_order, false) << "random order";
+        const double cell = stats.cell_size;
+        const auto order = hopper::grid_order(p, dom, skin);
         Vec3 lo = p.x[0], hi = p.x[0];
         for (const auto& x : p.x) { lo = lo.cwiseMin(x); hi = hi.cwiseMax(x); }
-        // Major axis: the longest extent; the run axis (fastest varying): the shortest.
         std::array<int, 3> ax{0, 1, 2};
         const Vec3 ext = hi - lo;
         std::stable_sort(ax.begin(), ax.end(), [&](int a, int b) { return ext[a] < ext[b]; });
@@ -179,6 +184,18 @@ TEST(Neighbor, SpatialOrderIsTheStableCellOrder) {
         std::iota(ref.begin(), ref.end(), hopper::Index(0));
         std::stable_sort(ref.begin(), ref.end(), [&](hopper::Index a, hopper::Index b) { return key(a) < key(b); });
         EXPECT_EQ(order, ref) << "spread " << spread;
+        // In that order: the same pairs, found as contiguous ranges.
+        hopper::Particles q = p;
+        q.permute(order);
+        hopper::PairList sorted;
+        EXPECT_TRUE(hopper::build_pair_list(q, dom, skin, pool, sorted).in_cell_order) << "spread " << spread;
+        std::set<std::pair<hopper::Index, hopper::Index>> a, b;
+        for (hopper::Index i = 0; i < p.size(); ++i)
+            for (auto k = list.offset[i]; k < list.offset[i + 1]; ++k) a.insert(std::minmax(p.id[i], p.id[list.j[k]]));
+        for (hopper::Index i = 0; i < q.size(); ++i)
+            for (auto k = sorted.offset[i]; k < sorted.offset[i + 1]; ++k) b.insert(std::minmax(q.id[i], q.id[sorted.j[k]]));
+        EXPECT_EQ(a, b) << "spread " << spread;
+        if (spread < 1) EXPECT_GT(a.size(), 1000u);
     }
 }
 

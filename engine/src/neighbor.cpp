@@ -19,6 +19,9 @@ struct Grid {
     std::array<int, 3> ax{0, 1, 2};
     std::vector<Index> start;  // size ncell+1
     std::vector<Index> items;  // particle indices sorted by cell, then by index
+    std::size_t ncell = 0;
+    double cell_size = 0;      // the cell edge of the non-periodic axes
+    double emax = 0;           // the largest extended radius
 
     int coord(double x, int a) const {
         int c = int(std::floor((x - lo[a]) / cell[a]));
@@ -36,23 +39,13 @@ double median_of(std::vector<double> r) {
     return *mid;
 }
 
-}  // namespace
-
-NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin, ThreadPool& pool,
-                              PairList& out, const double* share) {
+// The grid of the neighbour search: cells of twice the median extended radius (larger where
+// that would give too many cells), the cell order of grid_axes(), and the particles sorted
+// into cells (stable: ascending index inside each cell). Throws where a periodic length is too
+// short for the largest particle.
+Grid make_grid(const Particles& p, const Domain& dom, const std::vector<double>& ext_r) {
     const std::size_t N = p.size();
-    out.offset.assign(N + 1, 0);
-    out.j.clear();
-    out.image.clear();
-    out.hist.clear();
-    NeighborStats stats;
-    if (N == 0) return stats;
-
-    const bool periodic = dom.any_periodic();
     const Vec3 L = dom.length();
-    // Extended radii e = r + s: the pair (i, j) is listed when |x_j - x_i| < e_i + e_j.
-    std::vector<double> ext_r(N);
-    for (std::size_t i = 0; i < N; ++i) ext_r[i] = p.radius[i] + (share ? share[i] : 0.5 * skin);
     double emax = 0;
     Vec3 lo = p.x[0], hi = p.x[0];
     for (std::size_t i = 0; i < N; ++i) {
@@ -91,9 +84,10 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
     }
     g.ax = grid_axes(p);
     const int A0 = g.ax[0], A1 = g.ax[1], A2 = g.ax[2];
-    const std::size_t ncell = std::size_t(g.n[0]) * g.n[1] * g.n[2];
-    stats.cells = ncell;
-    stats.cell_size = c;
+    g.ncell = std::size_t(g.n[0]) * g.n[1] * g.n[2];
+    const std::size_t ncell = g.ncell;
+    g.emax = emax;
+    g.cell_size = c;
 
     // Counting sort into cells (stable: ascending particle index inside each cell).
     std::vector<Index> cell_of(N);
@@ -110,6 +104,46 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
         std::vector<Index> fill(g.start.begin(), g.start.end() - 1);
         for (std::size_t i = 0; i < N; ++i) g.items[fill[cell_of[i]]++] = Index(i);
     }
+
+    return g;
+}
+
+std::vector<double> extended_radii(const Particles& p, double skin, const double* share) {
+    // Extended radii e = r + s: the pair (i, j) is listed when |x_j - x_i| < e_i + e_j.
+    std::vector<double> ext_r(p.size());
+    for (std::size_t i = 0; i < p.size(); ++i) ext_r[i] = p.radius[i] + (share ? share[i] : 0.5 * skin);
+    return ext_r;
+}
+
+}  // namespace
+
+std::vector<Index> grid_order(const Particles& p, const Domain& dom, double skin, const double* share) {
+    if (p.size() == 0) return {};
+    return make_grid(p, dom, extended_radii(p, skin, share)).items;
+}
+
+NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin, ThreadPool& pool,
+                              PairList& out, const double* share) {
+    const std::size_t N = p.size();
+    out.offset.assign(N + 1, 0);
+    out.j.clear();
+    out.image.clear();
+    out.hist.clear();
+    NeighborStats stats;
+    if (N == 0) return stats;
+
+    const bool periodic = dom.any_periodic();
+    const Vec3 L = dom.length();
+    const std::vector<double> ext_r = extended_radii(p, skin, share);
+    const Grid g = make_grid(p, dom, ext_r);
+    const int A0 = g.ax[0], A1 = g.ax[1], A2 = g.ax[2];
+    stats.cells = g.ncell;
+    stats.cell_size = g.cell_size;
+    // Particles already in the grid's cell order (the rebuild sorts them with grid_order()):
+    // the candidates of a run of cells are a contiguous range of particles.
+    bool ident = true;
+    for (std::size_t q = 0; q < N && ident; ++q) ident = g.items[q] == Index(q);
+    stats.in_cell_order = ident;
 
     // Rows, built per thread block, then joined in block order (deterministic).
     const int T = pool.size();
@@ -164,18 +198,21 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
                         const Index qb = START[g.index(x0, y, z)], qe = START[g.index(x1, y, z) + 1];
                         if (row.size() < nrow + (qe - qb)) row.resize(2 * (nrow + (qe - qb)));
                         auto* R = row.data();
-                        for (Index q = qb; q < qe; ++q) {
-                            const Index j = ITEMS[q];
+                        // Owner test and distance test without branches (both are coin
+                        // flips the branch predictor cannot learn): every candidate is
+                        // written, the next one overwrites it unless it is kept.
+                        auto test = [&](Index j) {
                             const double rj = RAD[j];
                             const double cut = ri + rj;
-                            // Owner test and distance test without branches (both are coin
-                            // flips the branch predictor cannot learn): every candidate is
-                            // written, the next one overwrites it unless it is kept.
                             const bool own = (rj < ri) | ((rj == ri) & (j > Index(i)));
                             const bool near = (X[j] + shift - xi).squaredNorm() < cut * cut;
                             R[nrow] = {j, code};
                             nrow += std::size_t(own & near);
-                        }
+                        };
+                        if (ident)
+                            for (Index q = qb; q < qe; ++q) test(q);
+                        else
+                            for (Index q = qb; q < qe; ++q) test(ITEMS[q]);
                     };
                     if (!dom.periodic[A0]) {
                         scan(c0[A0], c1[A0], 0);
@@ -315,46 +352,6 @@ std::array<int, 3> grid_axes(const Particles& p) {
     // Shortest extent first, longest last; equal extents keep x, y, z order.
     std::stable_sort(ax.begin(), ax.end(), [&](int a, int b) { return ext[a] < ext[b]; });
     return ax;
-}
-
-std::vector<Index> spatial_order(const Particles& p, double cell) {
-    const std::size_t N = p.size();
-    std::vector<Index> order(N);
-    if (N == 0) return order;
-    Vec3 lo = p.x[0];
-    for (const auto& x : p.x) lo = lo.cwiseMin(x);
-    const std::array<int, 3> ax = grid_axes(p);
-    std::vector<std::uint64_t> key(N);
-    for (std::size_t i = 0; i < N; ++i) {
-        const Vec3 c = (p.x[i] - lo) / cell;
-        const auto c0 = std::uint64_t(std::min(c[ax[0]], 1048575.0)), c1 = std::uint64_t(std::min(c[ax[1]], 1048575.0)),
-                   c2 = std::uint64_t(std::min(c[ax[2]], 1048575.0));
-        key[i] = (c2 << 40) | (c1 << 20) | c0;
-    }
-    // A counting sort by cell where the cells are few (the bed: about one per particle), which
-    // gives exactly the stable order of the sort by key below, in linear time.
-    std::uint64_t n[3] = {1, 1, 1};
-    for (std::size_t i = 0; i < N; ++i) {
-        n[0] = std::max<std::uint64_t>(n[0], (key[i] & 0xFFFFFull) + 1);
-        n[1] = std::max<std::uint64_t>(n[1], ((key[i] >> 20) & 0xFFFFFull) + 1);
-        n[2] = std::max<std::uint64_t>(n[2], (key[i] >> 40) + 1);
-    }
-    if (double(n[0]) * double(n[1]) * double(n[2]) <= 8.0 * double(N) + 4096) {
-        const std::size_t ncell = std::size_t(n[0] * n[1] * n[2]);
-        std::vector<Index> start(ncell + 1, 0);
-        std::vector<Index> cell(N);
-        for (std::size_t i = 0; i < N; ++i) {
-            const std::uint64_t k = key[i];
-            cell[i] = Index(((k >> 40) * n[1] + ((k >> 20) & 0xFFFFFull)) * n[0] + (k & 0xFFFFFull));
-            ++start[cell[i] + 1];
-        }
-        for (std::size_t c = 0; c < ncell; ++c) start[c + 1] += start[c];
-        for (std::size_t i = 0; i < N; ++i) order[start[cell[i]]++] = Index(i);
-        return order;
-    }
-    std::iota(order.begin(), order.end(), Index(0));
-    std::stable_sort(order.begin(), order.end(), [&](Index a, Index b) { return key[a] < key[b]; });
-    return order;
 }
 
 std::vector<std::pair<Index, Index>> all_pairs(const Particles& p, const Domain& dom, double skin,

@@ -55,7 +55,11 @@ std::uint32_t pack_avx512(PairBatch& b, const PairSource& s, std::uint32_t k, st
                 const int q = __builtin_ctz(apart);
                 apart &= apart - 1;
                 double* h = s.hist + 3 * std::size_t(k + std::uint32_t(q));
-                h[0] = 0.0; h[1] = 0.0; h[2] = 0.0;
+                // Most are zero already (the pair has been apart for a while): a load and
+                // no store then (no cache line dirtied for nothing).
+                std::uint64_t u[3];
+                __builtin_memcpy(u, h, sizeof u);
+                if ((u[0] | u[1] | u[2]) != 0) { h[0] = 0.0; h[1] = 0.0; h[2] = 0.0; }
             }
         }
         if (touch) {

@@ -202,31 +202,33 @@ void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old) {
                     if (c >= dom.hi[a]) c = dom.lo[a];
                 }
     }
-    std::vector<std::int64_t> composed;
-    const std::vector<std::int64_t>* map = &new_to_old;
-    if (model_.sort_threshold > 0 && N >= model_.sort_threshold) {
-        double mean_d = 0;
-        for (double r : p_.radius) mean_d += 2 * r;
-        mean_d /= double(N);
-        const auto order = spatial_order(p_, mean_d + skin_);
-        p_.permute(order);
-        composed.resize(N);
-        for (std::size_t k = 0; k < N; ++k) composed[k] = new_to_old.empty() ? std::int64_t(order[k]) : new_to_old[order[k]];
-        map = &composed;
-    }
+    // Each thread writes the rows it will own in the force passes (the blocks of the last
+    // build: close enough, the lists change little between builds).
+    if (split_.size() != std::size_t(pool_->serial(N) ? 1 : pool_->size()) + 1 || split_.back() != N) balance_rows();
     const double* share = nullptr;
     if (model_.skin_steps > 0) {
         // Adaptive skin: a particle's share is what it travels in skin_steps steps at its
         // present speed, between skin/20 and skin/2.
         share_.resize(N);
         const double span = model_.skin_steps * model_.dt, lo = 0.05 * skin_, hi = 0.5 * skin_;
-        pool_->parallel_for(N, [&](std::size_t b, std::size_t e, int) {
+        for_rows(N, [&](std::size_t b, std::size_t e, int) {
             for (std::size_t i = b; i < e; ++i) share_[i] = std::clamp(span * p_.v[i].norm(), lo, hi);
         });
         share = share_.data();
     } else {
         share_.clear();
         share_.shrink_to_fit();
+    }
+    std::vector<std::int64_t> composed;
+    const std::vector<std::int64_t>* map = &new_to_old;
+    if (model_.sort_threshold > 0 && N >= model_.sort_threshold) {
+        // The grid's own cell order: the search then scans contiguous ranges of particles.
+        const auto order = grid_order(p_, dom, skin_, share);
+        permute_particles(order);
+        if (share) share = share_.data();  // the shares were permuted too (another buffer)
+        composed.resize(N);
+        for (std::size_t k = 0; k < N; ++k) composed[k] = new_to_old.empty() ? std::int64_t(order[k]) : new_to_old[order[k]];
+        map = &composed;
     }
     PairList fresh;
     build_pair_list(p_, dom, skin_, *pool_, fresh, share);
@@ -238,25 +240,56 @@ void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old) {
     }
     pairs_ = std::move(fresh);
     wlist_ = std::move(wfresh);
-    x_at_build_ = p_.x;
+    x_at_build_.resize(N);
+    for_rows(N, [&](std::size_t b, std::size_t e, int) { std::copy(p_.x.begin() + b, p_.x.begin() + e, x_at_build_.begin() + b); });
     lists_changed();
     need_rebuild_ = false;
     ++prof_.rebuilds;
     prof_.t_neighbor += seconds_since(t0);
 }
 
+void Simulation::permute_particles(const std::vector<Index>& order) {
+    // Particles::permute, in parallel: each thread gathers its block of rows into a scratch
+    // array, which then trades places with the field (no allocation after the first build).
+    const std::size_t N = order.size();
+    if (pool_->serial(N)) {
+        p_.permute(order);
+        if (!share_.empty()) {
+            perm_d_.resize(N);
+            for (std::size_t k = 0; k < N; ++k) perm_d_[k] = share_[order[k]];
+            share_.swap(perm_d_);
+        }
+        return;
+    }
+    auto gather = [&](auto& field, auto& scratch) {
+        if (field.size() != N) return;
+        scratch.resize(N);
+        for_rows(N, [&](std::size_t b, std::size_t e, int) {
+            for (std::size_t k = b; k < e; ++k) scratch[k] = field[order[k]];
+        });
+        field.swap(scratch);
+    };
+    gather(p_.x, perm_v_); gather(p_.v, perm_v_); gather(p_.w, perm_v_); gather(p_.f, perm_v_); gather(p_.t, perm_v_);
+    gather(p_.radius, perm_d_); gather(p_.mass, perm_d_); gather(p_.inertia, perm_d_); gather(p_.inv_mass, perm_d_);
+    gather(p_.inv_inertia, perm_d_); gather(p_.force_sum, perm_d_); gather(share_, perm_d_);
+    gather(p_.material, perm_u16_); gather(p_.id, perm_u32_);
+}
+
 void Simulation::lists_changed() {
     // What follows from the lists: each pair's row for the vector pack (it walks the list
     // flat), and the row blocks of the force passes.
     const std::size_t N = p_.size();
+    balance_rows();
     if (pack_fn_ && pairs_.offset.size() == N + 1) {
         pair_owner_.resize(pairs_.j.size());
-        for (std::size_t i = 0; i < N; ++i) std::fill(pair_owner_.begin() + pairs_.offset[i], pair_owner_.begin() + pairs_.offset[i + 1], Index(i));
+        for_rows(N, [&](std::size_t b, std::size_t e, int) {
+            for (std::size_t i = b; i < e; ++i)
+                std::fill(pair_owner_.begin() + pairs_.offset[i], pair_owner_.begin() + pairs_.offset[i + 1], Index(i));
+        });
     } else {
         pair_owner_.clear();
         pair_owner_.shrink_to_fit();
     }
-    balance_rows();
 }
 
 void Simulation::balance_rows() {
@@ -399,6 +432,10 @@ void Simulation::force_pass() {
 
     const auto t0 = Clock::now();
     const PairBatchFn kernel = batch_fn_;
+    // The step's drift has zeroed the forces and torques where it read them last (no pass of
+    // its own over them).
+    const bool zero = !forces_zeroed_;
+    forces_zeroed_ = false;
     if (split_.size() != std::size_t(nbuf) + 1 || split_.back() != N) balance_rows();
     for_rows(N, [&](std::size_t b, std::size_t e, int tid) {
         // Each thread owns the rows [b, e): it writes the forces of its own particles directly
@@ -408,7 +445,7 @@ void Simulation::force_pass() {
         Vec3* Tq = p_.t.data();
         double* FS = nullptr;
         if constexpr (Rec) FS = p_.force_sum.data();
-        for (std::size_t i = b; i < e; ++i) { F[i].setZero(); Tq[i].setZero(); }
+        if (zero) for (std::size_t i = b; i < e; ++i) { F[i].setZero(); Tq[i].setZero(); }
         if constexpr (Rec) std::fill(FS + b, FS + e, 0.0);
         // A thread-local vector (its capacity kept in ghosts_ between passes), so that the two
         // threads' push_backs do not write the headers of ghosts_[0] and ghosts_[1], which
@@ -712,6 +749,8 @@ StepStatus Simulation::step() {
         for (std::size_t i = b; i < e; ++i) {
             p_.v[i] += (half * p_.inv_mass[i]) * p_.f[i];
             p_.w[i] += (half * p_.inv_inertia[i]) * p_.t[i];
+            p_.f[i].setZero();
+            p_.t[i].setZero();
             p_.x[i] += dt * p_.v[i];
             // Each particle against its own share of the skin (the adaptive skin) or skin/2.
             const double s2 = share ? share[i] * share[i] : trigger;
@@ -720,6 +759,7 @@ StepStatus Simulation::step() {
         moved[tid] = any;
     });
     for (char m : moved) need_rebuild_ |= (m != 0);
+    forces_zeroed_ = true;
     time_ += dt;
     ++steps_;
     open_due_gates();
@@ -802,7 +842,9 @@ Energies Simulation::energies() const {
 
 std::size_t Simulation::scratch_bytes() const {
     std::size_t b = x_at_build_.capacity() * sizeof(Vec3) + share_.capacity() * sizeof(double) +
-                    pair_owner_.capacity() * sizeof(Index);
+                    pair_owner_.capacity() * sizeof(Index) + perm_v_.capacity() * sizeof(Vec3) +
+                    perm_d_.capacity() * sizeof(double) + perm_u16_.capacity() * sizeof(std::uint16_t) +
+                    perm_u32_.capacity() * sizeof(std::uint32_t);
     b += batch_.size() * sizeof(PairBatch);
     for (const auto& v : ghosts_) b += v.capacity() * sizeof(Ghost);
     return b;

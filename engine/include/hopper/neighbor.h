@@ -55,6 +55,7 @@ inline constexpr std::uint8_t kNoImage = 13;
 struct NeighborStats {
     std::size_t cells = 0;
     double cell_size = 0;   ///< (unit: m)
+    bool in_cell_order = false;  ///< the particles were in the grid's cell order (grid_order())
 };
 
 /// Builds the half pair list: pairs closer than r_i + r_j + s_i + s_j, where s_i is share[i]
@@ -82,10 +83,12 @@ void transfer_history(const WallList& old, const std::vector<std::int64_t>& new_
 /// (docs/performance.md: the particles near the cut are read by both threads every step).
 std::array<int, 3> grid_axes(const Particles& p);
 
-/// A permutation that orders particles by grid cell (major axis of grid_axes(), then the
-/// middle, then the run axis) for memory locality: new index k holds old particle order[k].
-/// Deterministic; ties keep the old order.
-std::vector<Index> spatial_order(const Particles& p, double cell);
+/// The permutation that orders particles by the cells of the grid build_pair_list() would
+/// build for them (major axis of grid_axes(), then the middle, then the run axis; ascending
+/// index inside a cell), for memory locality: new index k holds old particle order[k].
+/// Particles in this order make build_pair_list() scan contiguous ranges of particles
+/// (NeighborStats::in_cell_order). Deterministic.
+std::vector<Index> grid_order(const Particles& p, const Domain& dom, double skin, const double* share = nullptr);
 
 /// Reference all-pairs search (for tests): every pair with distance < r_i + r_j + skin (or,
 /// with share, r_i + r_j + share[i] + share[j]), as (min index, max index), sorted.

@@ -101,7 +101,8 @@ public:
     const LawParts& parts() const { return parts_; }
     /// True where the force pass packs the touching pairs with the AVX-512 stage (Model::vector_pack).
     bool vector_pack_active() const { return pack_fn_ != nullptr; }
-    /// Bytes of the per-thread buffers, the positions and skin shares at the last build and the pairs' owners.
+    /// Bytes of the per-thread buffers, the positions and skin shares at the last build, the
+    /// pairs' owners and the permutation's scratch arrays.
     std::size_t scratch_bytes() const;
 
     /// What went wrong in the last step (status ok if nothing).
@@ -192,10 +193,18 @@ private:
     std::vector<std::size_t> thread_contacts_;
     std::vector<char> thread_nonfinite_;
     bool kick_ = false;  ///< the force pass also applies the step's closing half kick
+    bool forces_zeroed_ = false;  ///< the drift has zeroed the forces and torques for the force pass
     // Row blocks of the force passes, one per thread, of about equal work (set at each rebuild).
     std::vector<std::size_t> split_;
     /// After the lists changed (rebuild, compaction, load): the pairs' owners and the row blocks.
     void lists_changed();
+    /// Reorders the particles (and the skin shares) by order, in parallel over the row blocks.
+    void permute_particles(const std::vector<Index>& order);
+    // Scratch arrays of the permutation (one per element type, kept between builds).
+    std::vector<Vec3> perm_v_;
+    std::vector<double> perm_d_;
+    std::vector<std::uint16_t> perm_u16_;
+    std::vector<std::uint32_t> perm_u32_;
     void balance_rows();
     template <class F>
     void for_rows(std::size_t n, F&& fn) {
