@@ -144,6 +144,9 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
     bool ident = true;
     for (std::size_t q = 0; q < N && ident; ++q) ident = g.items[q] == Index(q);
     stats.in_cell_order = ident;
+    // Particles in cell order, no periodic axis: the candidates of a run of cells are a range
+    // of particles, tested eight at a time where the CPU has AVX-512.
+    const RunScanFn vscan = ident && !periodic ? run_scan_kernel() : nullptr;
 
     // Rows, built per thread block, then joined in block order (deterministic).
     const int T = pool.size();
@@ -157,8 +160,11 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
         std::vector<std::uint8_t> IMG;
         J.reserve(4 * (e - b));
         std::vector<std::pair<Index, std::uint8_t>> row;
+        std::vector<Index> rowj;  // the vector scan's rows (no image codes)
         // Raw pointers: the row pushes below must not force reloads of the particle arrays.
         const Vec3* const X = p.x.data();
+        const double* const RAW_X = reinterpret_cast<const double*>(X);
+        static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 arrays are read as 3 doubles per entry");
         const double* const RAD = ext_r.data();
         const Index* const START = g.start.data();
         const Index* const ITEMS = g.items.data();
@@ -196,6 +202,12 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
                         const std::uint8_t code = std::uint8_t((sh[0] + 1) + 3 * (sh[1] + 1) + 9 * (sh[2] + 1));
                         const Vec3 shift = periodic ? image_shift(code, L) : Vec3::Zero();
                         const Index qb = START[g.index(x0, y, z)], qe = START[g.index(x1, y, z) + 1];
+                        if (vscan) {
+                            // Room for whole-vector stores past the kept partners.
+                            if (rowj.size() < nrow + (qe - qb) + 8) rowj.resize(2 * (nrow + (qe - qb)) + 8);
+                            nrow = vscan(RAW_X, RAD, qb, qe, Index(i), rowj.data(), nrow);
+                            return;
+                        }
                         if (row.size() < nrow + (qe - qb)) row.resize(2 * (nrow + (qe - qb)));
                         auto* R = row.data();
                         // Owner test and distance test without branches (both are coin
@@ -205,7 +217,8 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
                             const double rj = RAD[j];
                             const double cut = ri + rj;
                             const bool own = (rj < ri) | ((rj == ri) & (j > Index(i)));
-                            const bool near = (X[j] + shift - xi).squaredNorm() < cut * cut;
+                            const Vec3 d = X[j] + shift - xi;
+                            const bool near = (d.x() * d.x() + d.y() * d.y()) + d.z() * d.z() < cut * cut;  // as the run scan
                             R[nrow] = {j, code};
                             nrow += std::size_t(own & near);
                         };
@@ -226,8 +239,13 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
                 }
             }
             // Ascending partners (memory order); the cell scan mostly gives them so already.
-            if (!std::is_sorted(row.begin(), row.begin() + std::ptrdiff_t(nrow))) std::sort(row.begin(), row.begin() + std::ptrdiff_t(nrow));
             out.offset[i + 1] = Index(nrow);
+            if (vscan) {
+                if (!std::is_sorted(rowj.begin(), rowj.begin() + std::ptrdiff_t(nrow))) std::sort(rowj.begin(), rowj.begin() + std::ptrdiff_t(nrow));
+                J.insert(J.end(), rowj.begin(), rowj.begin() + std::ptrdiff_t(nrow));
+                continue;
+            }
+            if (!std::is_sorted(row.begin(), row.begin() + std::ptrdiff_t(nrow))) std::sort(row.begin(), row.begin() + std::ptrdiff_t(nrow));
             for (std::size_t r = 0; r < nrow; ++r) {
                 J.push_back(row[r].first);
                 if (periodic) IMG.push_back(row[r].second);

@@ -6,6 +6,7 @@
 // simulation.cpp, operation for operation (this file is compiled with -ffp-contract=off: no
 // fused multiply-add), so both give the same bits; tests/test_contact.cpp runs a bed both ways.
 #include "hopper/pair_batch.h"
+#include "hopper/neighbor.h"
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
 #include <immintrin.h>
@@ -144,6 +145,46 @@ void gather_avx512(PairBatch& b, const BodySource& s) {
     }
 }
 
+// The run scan of the neighbour search (neighbor.h): eight consecutive candidates at a time.
+__attribute__((target("avx512f,avx512dq,avx512vl,avx2")))
+std::size_t run_scan_avx512(const double* x, const double* e, Index qb, Index qe, Index i, Index* out, std::size_t nrow) {
+    const double* xi = x + 3 * std::size_t(i);
+    const __m512d cx = _mm512_set1_pd(xi[0]), cy = _mm512_set1_pd(xi[1]), cz = _mm512_set1_pd(xi[2]);
+    const __m512d ei = _mm512_set1_pd(e[i]);
+    const __m256i vi = _mm256_set1_epi32(int(i));
+    const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    // Deinterleaving the 24 doubles of eight positions (x0 y0 z0 x1 ...) into x, y and z.
+    const __m512i px1 = _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0), px2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13);
+    const __m512i py1 = _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0), py2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14);
+    const __m512i pz1 = _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0), pz2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15);
+    for (Index q = qb; q < qe; q += 8) {
+        const unsigned cnt = qe - q >= 8 ? 8u : unsigned(qe - q);
+        const __mmask8 valid = __mmask8((1u << cnt) - 1);
+        const unsigned n3 = 3 * cnt;
+        const __mmask8 m0 = __mmask8(n3 >= 8 ? 0xFFu : (1u << n3) - 1);
+        const __mmask8 m1 = __mmask8(n3 >= 16 ? 0xFFu : n3 > 8 ? (1u << (n3 - 8)) - 1 : 0u);
+        const __mmask8 m2 = __mmask8(n3 >= 24 ? 0xFFu : n3 > 16 ? (1u << (n3 - 16)) - 1 : 0u);
+        const double* p = x + 3 * std::size_t(q);
+        const __m512d a0 = _mm512_maskz_loadu_pd(m0, p), a1 = _mm512_maskz_loadu_pd(m1, p + 8), a2 = _mm512_maskz_loadu_pd(m2, p + 16);
+        const __m512d X = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a0, px1, a1), px2, a2);
+        const __m512d Y = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a0, py1, a1), py2, a2);
+        const __m512d Z = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a0, pz1, a1), pz2, a2);
+        const __m512d ej = _mm512_maskz_loadu_pd(valid, e + q);
+        const __m512d dx = _mm512_sub_pd(X, cx), dy = _mm512_sub_pd(Y, cy), dz = _mm512_sub_pd(Z, cz);
+        const __m512d d2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
+        const __m512d cut = _mm512_add_pd(ei, ej);
+        const __mmask8 near = _mm512_mask_cmp_pd_mask(valid, d2, _mm512_mul_pd(cut, cut), _CMP_LT_OQ);
+        const __m256i j = _mm256_add_epi32(_mm256_set1_epi32(int(q)), iota);
+        // Owner: the larger extended radius, the higher index of equal ones.
+        const __mmask8 own = _mm512_cmp_pd_mask(ej, ei, _CMP_LT_OQ) |
+                             (_mm512_cmp_pd_mask(ej, ei, _CMP_EQ_OQ) & _mm256_cmpgt_epu32_mask(j, vi));
+        const __mmask8 keep = near & own;
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + nrow), _mm256_maskz_compress_epi32(keep, j));
+        nrow += std::size_t(__builtin_popcount(unsigned(keep)));
+    }
+    return nrow;
+}
+
 bool has_avx512() {
     __builtin_cpu_init();
     return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl");
@@ -151,6 +192,14 @@ bool has_avx512() {
 
 }  // namespace
 #endif
+
+RunScanFn run_scan_kernel() {
+#ifdef HOPPER_PACK_AVX512
+    static const bool ok = has_avx512();
+    if (ok) return &run_scan_avx512;
+#endif
+    return nullptr;
+}
 
 PairGatherFn pair_gather_kernel() {
 #ifdef HOPPER_PACK_AVX512

@@ -58,6 +58,16 @@ struct NeighborStats {
     bool in_cell_order = false;  ///< the particles were in the grid's cell order (grid_order())
 };
 
+/// Run scan of the neighbour search (particles in cell order, no periodic axis): tests the
+/// particles [qb, qe) as partners of particle i (x: 3 doubles per particle, e: extended radii),
+/// the owner rule and the distance test of build_pair_list(), and appends the kept ones to
+/// out[nrow...] (out has room for eight past the last candidate). Returns the new count.
+using RunScanFn = std::size_t (*)(const double* x, const double* e, Index qb, Index qe, Index i, Index* out,
+                                  std::size_t nrow);
+/// The AVX-512 run scan where this CPU has AVX-512, else null (the search then tests one
+/// candidate at a time; the same pairs either way).
+RunScanFn run_scan_kernel();
+
 /// Builds the half pair list: pairs closer than r_i + r_j + s_i + s_j, where s_i is share[i]
 /// or, with share null, skin/2 for every particle (unit: m).
 /// Throws std::runtime_error if a periodic length is too short for the largest particle.
