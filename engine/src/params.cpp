@@ -157,7 +157,7 @@ std::vector<ParamSpec> make_specs() {
            "Adaptive skin: each particle's share of the skin is what it travels in this many steps at its speed at the list build, "
            "between skin/20 and skin/2 (slow particles get thin shells, fast ones thick: fewer listed pairs and rebuilds). 0: a fixed "
            "skin, skin/2 for every particle.",
-           "40", [](Scene& s, const std::string&) -> double& { return s.model.skin_steps; });
+           "100", [](Scene& s, const std::string&) -> double& { return s.model.skin_steps; });
     {
         auto& s = b.add("simulation.clamp_normal_force", ParamType::boolean, "-",
                         "Clamp the total normal force at zero (no attraction at the end of a contact). Off by default: "

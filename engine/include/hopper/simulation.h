@@ -40,7 +40,7 @@ struct Model {
     /// at its speed at the list build, between skin/20 and skin/2 (slow particles get thin
     /// shells, fast ones thick: fewer listed pairs and fewer rebuilds). 0: every particle gets
     /// skin/2 (a fixed skin).
-    double skin_steps = 40;
+    double skin_steps = 100;
     bool clamp_normal_force = false;  ///< clamp the normal force at zero (see docs/contact-model.md)
     bool record_forces = false;       ///< keep Particles::force_sum
     int threads = 1;
