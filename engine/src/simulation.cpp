@@ -124,6 +124,9 @@ void Simulation::setup_constants() {
     const bool had_vec = pack_fn_ != nullptr;
     pack_fn_ = model_.vector_pack && !per ? pair_pack_kernel() : nullptr;
     gather_fn_ = pack_fn_ ? pair_gather_kernel() : nullptr;
+    store_fn_ = pack_fn_ ? pair_store_kernel() : nullptr;
+    drift_fn_ = model_.vector_pack ? drift_kernel() : nullptr;
+    kick_fn_ = model_.vector_pack ? kick_kernel() : nullptr;
     if ((pack_fn_ != nullptr) != had_vec) lists_changed();  // the vector pack reads each pair's owner
     pass_ = table[(parts_.tangential ? 16 : 0) + (parts_.rolling ? 8 : 0) +
                   (parts_.record_force ? 4 : 0) + (per ? 2 : 0) + (parts_.clamp_normal ? 1 : 0)];
@@ -519,6 +522,12 @@ void Simulation::force_pass() {
             B.n = (n + 7) & ~7;
             kernel(B, dt);
             B.n = n;
+            const bool stored = store_fn_ != nullptr;
+            if (stored) {
+                int at = -1;
+                const double r = store_fn_(B, Tang ? reinterpret_cast<double*>(H) : nullptr, maxov, at);
+                if (at >= 0) { maxov = r; maxat = B.ri[at] < B.rj[at] ? B.i[at] : B.j[at]; }
+            }
             for (int l = 0; l < B.n; ++l) {
                 const Index i = B.i[l], j = B.j[l];
                 const Vec3 f(B.fx[l], B.fy[l], B.fz[l]);
@@ -534,6 +543,7 @@ void Simulation::force_pass() {
                 } else {
                     ghosts.push_back(Ghost{j, -f, tj, fm});
                 }
+                if (stored) continue;
                 if constexpr (Tang) H[B.k[l]] = Vec3(B.hx[l], B.hy[l], B.hz[l]);
                 // The largest overlap over the smaller radius: a division only when it grows.
                 const double rmin = std::min(B.ri[l], B.rj[l]);
@@ -688,7 +698,12 @@ void Simulation::force_pass() {
             const double* IMd = p_.inv_mass.data();
             const double* IId = p_.inv_inertia.data();
             const double gx = g.x(), gy = g.y(), gz = g.z();
-            if (kick) {
+            if (kick && kick_fn_) {
+                KickArgs ka;
+                ka.f = Fd; ka.t = Td; ka.v = Vd; ka.w = Wd; ka.m = Md; ka.im = IMd; ka.ii = IId;
+                ka.gx = gx; ka.gy = gy; ka.gz = gz; ka.half = half;
+                nonfinite = kick_fn_(ka, b, e);
+            } else if (kick) {
                 double bad = 0;
                 for (std::size_t i = b; i < e; ++i) {
                     const double m = Md[i], hm = half * IMd[i], hi = half * IId[i];
@@ -744,7 +759,16 @@ StepStatus Simulation::step() {
     // The rows of the force passes: each thread drifts the particles whose forces it writes
     // (a particle's data crossing between the two cores costs more than the drift itself).
     if (split_.size() != std::size_t(pool_->serial(N) ? 1 : pool_->size()) + 1 || split_.back() != N) balance_rows();
+    const DriftFn drift = x_at_build_.size() == N ? drift_fn_ : nullptr;
+    DriftArgs da;
+    if (drift) {
+        da.x = p_.x.data()->data(); da.v = p_.v.data()->data(); da.w = p_.w.data()->data();
+        da.f = p_.f.data()->data(); da.t = p_.t.data()->data(); da.x0 = x_at_build_.data()->data();
+        da.im = p_.inv_mass.data(); da.ii = p_.inv_inertia.data(); da.share = share;
+        da.trigger = trigger; da.half = half; da.dt = dt;
+    }
     for_rows(N, [&](std::size_t b, std::size_t e, int tid) {
+        if (drift) { moved[tid] = drift(da, b, e); return; }
         bool any = false;
         for (std::size_t i = b; i < e; ++i) {
             p_.v[i] += (half * p_.inv_mass[i]) * p_.f[i];
@@ -754,7 +778,8 @@ StepStatus Simulation::step() {
             p_.x[i] += dt * p_.v[i];
             // Each particle against its own share of the skin (the adaptive skin) or skin/2.
             const double s2 = share ? share[i] * share[i] : trigger;
-            any |= (p_.x[i] - x_at_build_[i]).squaredNorm() > s2;
+            const Vec3 d = p_.x[i] - x_at_build_[i];
+            any |= (d.x() * d.x() + d.y() * d.y()) + d.z() * d.z() > s2;  // as the vector stage
         }
         moved[tid] = any;
     });

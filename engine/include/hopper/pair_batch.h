@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -171,6 +172,38 @@ struct BodySource {
 using PairGatherFn = void (*)(PairBatch& b, const BodySource& src);
 /// The AVX-512 gather stage where this CPU has AVX-512, else null.
 PairGatherFn pair_gather_kernel();
+
+/// Store stage: writes the springs of the batch's lanes [0, n) back to hist (3 doubles per
+/// pair, at each lane's k; null: none) and returns the largest delta / min(ri, rj) of the
+/// lanes where it exceeds maxov, with its lane in at (maxov and -1 where none does).
+using PairStoreFn = double (*)(const PairBatch& b, double* hist, double maxov, int& at);
+/// The AVX-512 store stage where this CPU has AVX-512, else null.
+PairStoreFn pair_store_kernel();
+
+/// Integration stages (AVX-512, eight particles at a time; the same figures as the scalar
+/// loops of simulation.cpp, bit for bit). Vec3 arrays are passed as 3 doubles per particle.
+/// Drift of the particles [b, e): v += dt/2 f/m, w += dt/2 t/I, f = t = 0, x += dt v; returns
+/// whether one has moved further from its position at the build than its share of the skin
+/// (share[i], or sqrt(trigger) with share null).
+struct DriftArgs {
+    double *x, *v, *w, *f, *t;
+    const double *x0, *im, *ii, *share;
+    double trigger, half, dt;
+};
+using DriftFn = bool (*)(const DriftArgs& a, std::size_t b, std::size_t e);
+/// Gravity and the closing half kick of the particles [b, e): f += m g, v += dt/2 f/m,
+/// w += dt/2 t/I; returns whether a velocity is not finite.
+struct KickArgs {
+    double* f;
+    const double* t;
+    double *v, *w;
+    const double *m, *im, *ii;
+    double gx, gy, gz, half;
+};
+using KickFn = bool (*)(const KickArgs& a, std::size_t b, std::size_t e);
+/// The AVX-512 stages where this CPU has AVX-512, else null (the scalar loops).
+DriftFn drift_kernel();
+KickFn kick_kernel();
 
 /// The kernel for these parts, built for the best instruction set this CPU has.
 PairBatchFn pair_batch_kernel(bool tang, bool roll, bool clamp);

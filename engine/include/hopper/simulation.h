@@ -47,9 +47,10 @@ struct Model {
     /// Reorder particles by grid cell on every rebuild (memory locality) once there are at least
     /// this many; 0 never. Particle indices then change at rebuilds: use Particles::id.
     std::size_t sort_threshold = 4096;
-    /// Pack the touching pairs with AVX-512, flat over the list, where the CPU has it (and the
-    /// domain is not periodic); the scalar row-by-row packing gives the same bits (tests
-    /// compare the two).
+    /// The AVX-512 stages where the CPU has them: the touching pairs packed flat over the list
+    /// (not with a periodic domain), their inputs gathered and their springs stored eight at a
+    /// time, the drift and the closing kick eight particles at a time. The scalar code gives
+    /// the same bits (tests compare the two).
     bool vector_pack = true;
     /// Guard: stop when an overlap exceeds this fraction of the smaller radius (0: off).
     double max_overlap_ratio = 0.35;
@@ -186,6 +187,9 @@ private:
     std::vector<std::unique_ptr<PairBatch>> batch_;
     PairPackFn pack_fn_ = nullptr;       ///< the AVX-512 pack stage, if used
     PairGatherFn gather_fn_ = nullptr;   ///< the AVX-512 gather stage (with the pack stage)
+    PairStoreFn store_fn_ = nullptr;     ///< the AVX-512 store stage (with the pack stage)
+    DriftFn drift_fn_ = nullptr;         ///< the AVX-512 drift (Model::vector_pack)
+    KickFn kick_fn_ = nullptr;           ///< the AVX-512 gravity and closing kick (Model::vector_pack)
     std::vector<Index> pair_owner_;      ///< row of each listed pair (for the vector pack)
     std::vector<std::vector<Ghost>> ghosts_;
     void (*batch_fn_)(PairBatch&, double) = nullptr;
