@@ -348,26 +348,43 @@ TEST(PairBatch, MatchesTheScalarLawInEveryInstructionSet) {
 // bit (both compute every input with the same operations; only the batch boundaries differ,
 // which no lane sees since the kernel always runs whole vectors). Without the padding to whole
 // vectors this failed (a torque 1e-22 N m off at step 4,977). Skipped where the CPU has no AVX-512 (the scalar stages run).
+//
+// The other AVX-512 stages (gather, store, drift, kick) switch with the pack stage. A second
+// pair of runs sorts the particles at every rebuild (the grid order, the parallel permutation,
+// the run scan) and removes every 7th particle at step 6,000 (a batch's padding lanes then may
+// hold indices of removed particles; 185 particles leave the drift and the kick a tail that
+// is not a whole vector).
 TEST(PairBatch, VectorPackGivesTheScalarBits) {
     if (!hopper::pair_pack_kernel()) GTEST_SKIP() << "no AVX-512 on this CPU";
-    for (int nmat : {1, 2}) {
-        std::uint64_t hash[2] = {0, 0};
-        std::size_t contacts = 0;
-        for (int vec = 0; vec < 2; ++vec) {
-            const auto glass = material(1e8, 0.25, 2460);
-            auto model = bare_model(glass, 2e-5);
-            if (nmat == 2) model.materials.push_back(material(5e7, 0.3, 2460));
-            model.vector_pack = vec == 1;
-            const auto p = raining_box(model, 11, nmat);
-            hopper::Simulation sim(model, p);
-            ASSERT_EQ(sim.vector_pack_active(), vec == 1);
-            for (int s = 0; s < 12000; ++s) ASSERT_EQ(sim.step(), hopper::StepStatus::ok) << sim.report().cause;
-            hash[vec] = sim.state_hash();
-            contacts = sim.contacts();
+    for (int sorted = 0; sorted < 2; ++sorted)
+        for (int nmat : {1, 2}) {
+            std::uint64_t hash[2] = {0, 0};
+            std::size_t contacts = 0, left = 0;
+            for (int vec = 0; vec < 2; ++vec) {
+                const auto glass = material(1e8, 0.25, 2460);
+                auto model = bare_model(glass, 2e-5);
+                if (nmat == 2) model.materials.push_back(material(5e7, 0.3, 2460));
+                model.vector_pack = vec == 1;
+                if (sorted) model.sort_threshold = 64;
+                const auto p = raining_box(model, 11, nmat);
+                hopper::Simulation sim(model, p);
+                ASSERT_EQ(sim.vector_pack_active(), vec == 1);
+                for (int s = 0; s < 12000; ++s) {
+                    ASSERT_EQ(sim.step(), hopper::StepStatus::ok) << sim.report().cause;
+                    if (sorted && s == 6000) {
+                        std::vector<char> keep(sim.particles().size(), 1);
+                        for (std::size_t i = 0; i < keep.size(); ++i) keep[i] = sim.particles().id[i] % 7 != 3;
+                        sim.remove_particles(keep);
+                    }
+                }
+                hash[vec] = sim.state_hash();
+                contacts = sim.contacts();
+                left = sim.particles().size();
+            }
+            std::printf("[measured] %s, %d material(s): %zu particles, %zu contacts at the end, state hash scalar %016llx, vector %016llx\n",
+                        sorted ? "sorted, 1/7 removed" : "unsorted", nmat, left, contacts, (unsigned long long)hash[0],
+                        (unsigned long long)hash[1]);
+            EXPECT_GT(contacts, 250u) << "the bed should be dense";
+            EXPECT_EQ(hash[0], hash[1]) << nmat << " material(s), sorted " << sorted;
         }
-        std::printf("[measured] %d material(s): %zu contacts at the end, state hash scalar %016llx, vector %016llx\n", nmat, contacts,
-                    (unsigned long long)hash[0], (unsigned long long)hash[1]);
-        EXPECT_GT(contacts, 300u) << "the bed should be dense";
-        EXPECT_EQ(hash[0], hash[1]) << nmat << " material(s)";
-    }
 }
