@@ -147,6 +147,7 @@ void Simulation::set_force_recording(bool on) {
 
 void Simulation::refresh_forces() {
     need_rebuild_ = true;
+    forces_zeroed_ = false;  // not after a drift: the force pass zeroes them itself
     compute_forces();
     reset_energy_guard();  // the state was edited from outside (particles added, moved)
 }
@@ -1014,6 +1015,7 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
     time_ = time;
     steps_ = steps;
     need_rebuild_ = need != 0;
+    forces_zeroed_ = false;
     if (relist) {
         skin_ = default_skin();
         need_rebuild_ = true;
