@@ -21,7 +21,6 @@ struct Grid {
     std::vector<Index> items;  // particle indices sorted by cell, then by index
     std::size_t ncell = 0;
     double cell_size = 0;      // the cell edge of the non-periodic axes
-    double emax = 0;           // the largest extended radius
 
     int coord(double x, int a) const {
         int c = int(std::floor((x - lo[a]) / cell[a]));
@@ -86,7 +85,6 @@ Grid make_grid(const Particles& p, const Domain& dom, const std::vector<double>&
     const int A0 = g.ax[0], A1 = g.ax[1], A2 = g.ax[2];
     g.ncell = std::size_t(g.n[0]) * g.n[1] * g.n[2];
     const std::size_t ncell = g.ncell;
-    g.emax = emax;
     g.cell_size = c;
 
     // Counting sort into cells (stable: ascending particle index inside each cell).

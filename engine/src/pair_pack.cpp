@@ -25,6 +25,24 @@ namespace hopper {
 #ifdef HOPPER_PACK_AVX512
 namespace {
 
+// Eight lanes of a per-particle array, scalar loads into a register.
+__attribute__((target("avx512f,avx512dq,avx512vl,avx2")))
+inline __m512d lanes(const double* a, const std::uint32_t* idx) {
+    return _mm512_setr_pd(a[idx[0]], a[idx[1]], a[idx[2]], a[idx[3]], a[idx[4]], a[idx[5]], a[idx[6]], a[idx[7]]);
+}
+
+// Three vectors holding the 24 doubles of eight consecutive rows of three (x0 y0 z0 x1 ...),
+// deinterleaved into one vector per component.
+__attribute__((target("avx512f,avx512dq,avx512vl,avx2")))
+inline void deinterleave3(__m512d a0, __m512d a1, __m512d a2, __m512d& X, __m512d& Y, __m512d& Z) {
+    X = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a0, _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0), a1),
+                               _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13), a2);
+    Y = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a0, _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0), a1),
+                               _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14), a2);
+    Z = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a0, _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0), a1),
+                               _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15), a2);
+}
+
 __attribute__((target("avx512f,avx512dq,avx512vl,avx2")))
 std::uint32_t pack_avx512(PairBatch& b, const PairSource& s, std::uint32_t k, std::uint32_t kend) {
     int n = b.n;
@@ -50,8 +68,7 @@ std::uint32_t pack_avx512(PairBatch& b, const PairSource& s, std::uint32_t k, st
         const __m512d dy = _mm512_sub_pd(HOPPER_LANES(xj, 1), HOPPER_LANES(xi, 1));
         const __m512d dz = _mm512_sub_pd(HOPPER_LANES(xj, 2), HOPPER_LANES(xi, 2));
 #undef HOPPER_LANES
-        const __m512d rj = _mm512_setr_pd(s.r[tj[0]], s.r[tj[1]], s.r[tj[2]], s.r[tj[3]], s.r[tj[4]], s.r[tj[5]], s.r[tj[6]], s.r[tj[7]]);
-        const __m512d ri = _mm512_setr_pd(s.r[ti[0]], s.r[ti[1]], s.r[ti[2]], s.r[ti[3]], s.r[ti[4]], s.r[ti[5]], s.r[ti[6]], s.r[ti[7]]);
+        const __m512d rj = lanes(s.r, tj), ri = lanes(s.r, ti);
         // (dx dx + dy dy) + dz dz, as the scalar loop.
         const __m512d d2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
         const __m512d rs = _mm512_add_pd(ri, rj);
@@ -114,11 +131,6 @@ inline void rows3(const double* base, const std::uint32_t* idx, __m512d& X, __m5
 }
 
 __attribute__((target("avx512f,avx512dq,avx512vl,avx2")))
-inline __m512d lanes(const double* a, const std::uint32_t* idx) {
-    return _mm512_setr_pd(a[idx[0]], a[idx[1]], a[idx[2]], a[idx[3]], a[idx[4]], a[idx[5]], a[idx[6]], a[idx[7]]);
-}
-
-__attribute__((target("avx512f,avx512dq,avx512vl,avx2")))
 void gather_avx512(PairBatch& b, const BodySource& s) {
     const int n = b.n;
     for (int m = 0; m < n; m += 8) {
@@ -160,10 +172,6 @@ std::size_t run_scan_avx512(const double* x, const double* e, Index qb, Index qe
     const __m512d ei = _mm512_set1_pd(e[i]);
     const __m256i vi = _mm256_set1_epi32(int(i));
     const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-    // Deinterleaving the 24 doubles of eight positions (x0 y0 z0 x1 ...) into x, y and z.
-    const __m512i px1 = _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0), px2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13);
-    const __m512i py1 = _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0), py2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14);
-    const __m512i pz1 = _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0), pz2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15);
     for (Index q = qb; q < qe; q += 8) {
         const unsigned cnt = qe - q >= 8 ? 8u : unsigned(qe - q);
         const __mmask8 valid = __mmask8((1u << cnt) - 1);
@@ -173,9 +181,8 @@ std::size_t run_scan_avx512(const double* x, const double* e, Index qb, Index qe
         const __mmask8 m2 = __mmask8(n3 >= 24 ? 0xFFu : n3 > 16 ? (1u << (n3 - 16)) - 1 : 0u);
         const double* p = x + 3 * std::size_t(q);
         const __m512d a0 = _mm512_maskz_loadu_pd(m0, p), a1 = _mm512_maskz_loadu_pd(m1, p + 8), a2 = _mm512_maskz_loadu_pd(m2, p + 16);
-        const __m512d X = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a0, px1, a1), px2, a2);
-        const __m512d Y = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a0, py1, a1), py2, a2);
-        const __m512d Z = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a0, pz1, a1), pz2, a2);
+        __m512d X, Y, Z;
+        deinterleave3(a0, a1, a2, X, Y, Z);
         const __m512d ej = _mm512_maskz_loadu_pd(valid, e + q);
         const __m512d dx = _mm512_sub_pd(X, cx), dy = _mm512_sub_pd(Y, cy), dz = _mm512_sub_pd(Z, cz);
         const __m512d d2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
@@ -204,9 +211,6 @@ inline void spread3(__m512d a, __m512d& e0, __m512d& e1, __m512d& e2) {
 __attribute__((target("avx512f,avx512dq,avx512vl,avx2")))
 bool drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e) {
     const __m512d h = _mm512_set1_pd(a.half), dt = _mm512_set1_pd(a.dt), zero = _mm512_setzero_pd();
-    const __m512i px1 = _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0), px2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13);
-    const __m512i py1 = _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0), py2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14);
-    const __m512i pz1 = _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0), pz2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15);
     __mmask8 any = 0;
     std::size_t i = b;
     for (; i + 8 <= e; i += 8) {
@@ -233,9 +237,8 @@ bool drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e) {
         const __m512d d1 = _mm512_sub_pd(x1, _mm512_loadu_pd(a.x0 + o + 8));
         const __m512d d2 = _mm512_sub_pd(x2, _mm512_loadu_pd(a.x0 + o + 16));
         const __m512d q0 = _mm512_mul_pd(d0, d0), q1 = _mm512_mul_pd(d1, d1), q2 = _mm512_mul_pd(d2, d2);
-        const __m512d sx = _mm512_permutex2var_pd(_mm512_permutex2var_pd(q0, px1, q1), px2, q2);
-        const __m512d sy = _mm512_permutex2var_pd(_mm512_permutex2var_pd(q0, py1, q1), py2, q2);
-        const __m512d sz = _mm512_permutex2var_pd(_mm512_permutex2var_pd(q0, pz1, q1), pz2, q2);
+        __m512d sx, sy, sz;
+        deinterleave3(q0, q1, q2, sx, sy, sz);
         const __m512d d2sum = _mm512_add_pd(_mm512_add_pd(sx, sy), sz);
         __m512d lim = _mm512_set1_pd(a.trigger);
         if (a.share) { const __m512d sh = _mm512_loadu_pd(a.share + i); lim = _mm512_mul_pd(sh, sh); }

@@ -206,9 +206,6 @@ void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old) {
                     if (c >= dom.hi[a]) c = dom.lo[a];
                 }
     }
-    // Each thread writes the rows it will own in the force passes (the blocks of the last
-    // build: close enough, the lists change little between builds).
-    if (split_.size() != std::size_t(pool_->serial(N) ? 1 : pool_->size()) + 1 || split_.back() != N) balance_rows();
     const double* share = nullptr;
     if (model_.skin_steps > 0) {
         // Adaptive skin: a particle's share is what it travels in skin_steps steps at its
@@ -227,6 +224,8 @@ void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old) {
     const std::vector<std::int64_t>* map = &new_to_old;
     if (model_.sort_threshold > 0 && N >= model_.sort_threshold) {
         // The grid's own cell order: the search then scans contiguous ranges of particles.
+        // Each thread writes the rows it owns in the force passes (the blocks of the last
+        // build: close enough, the lists change little between builds).
         const auto order = grid_order(p_, dom, skin_, share);
         permute_particles(order);
         if (share) share = share_.data();  // the shares were permuted too (another buffer)
@@ -255,28 +254,26 @@ void Simulation::rebuild(const std::vector<std::int64_t>& new_to_old) {
 void Simulation::permute_particles(const std::vector<Index>& order) {
     // Particles::permute, in parallel: each thread gathers its block of rows into a scratch
     // array, which then trades places with the field (no allocation after the first build).
+    // Every stored field of the registry, and the skin shares.
     const std::size_t N = order.size();
-    if (pool_->serial(N)) {
-        p_.permute(order);
-        if (!share_.empty()) {
-            perm_d_.resize(N);
-            for (std::size_t k = 0; k < N; ++k) perm_d_[k] = share_[order[k]];
-            share_.swap(perm_d_);
-        }
-        return;
-    }
     auto gather = [&](auto& field, auto& scratch) {
-        if (field.size() != N) return;
+        if (field.size() != N) return;  // an optional field left empty
         scratch.resize(N);
         for_rows(N, [&](std::size_t b, std::size_t e, int) {
             for (std::size_t k = b; k < e; ++k) scratch[k] = field[order[k]];
         });
         field.swap(scratch);
     };
-    gather(p_.x, perm_v_); gather(p_.v, perm_v_); gather(p_.w, perm_v_); gather(p_.f, perm_v_); gather(p_.t, perm_v_);
-    gather(p_.radius, perm_d_); gather(p_.mass, perm_d_); gather(p_.inertia, perm_d_); gather(p_.inv_mass, perm_d_);
-    gather(p_.inv_inertia, perm_d_); gather(p_.force_sum, perm_d_); gather(share_, perm_d_);
-    gather(p_.material, perm_u16_); gather(p_.id, perm_u32_);
+    for (const auto& f : particle_fields()) {
+        switch (f.store) {
+            case FieldStore::vec3: gather(p_.*f.vec3, perm_v_); break;
+            case FieldStore::real: gather(p_.*f.real, perm_d_); break;
+            case FieldStore::u32: gather(p_.*f.u32, perm_u32_); break;
+            case FieldStore::u16: gather(p_.*f.u16, perm_u16_); break;
+            case FieldStore::derived: break;
+        }
+    }
+    gather(share_, perm_d_);
 }
 
 void Simulation::lists_changed() {
@@ -440,7 +437,6 @@ void Simulation::force_pass() {
     // its own over them).
     const bool zero = !forces_zeroed_;
     forces_zeroed_ = false;
-    if (split_.size() != std::size_t(nbuf) + 1 || split_.back() != N) balance_rows();
     for_rows(N, [&](std::size_t b, std::size_t e, int tid) {
         // Each thread owns the rows [b, e): it writes the forces of its own particles directly
         // and keeps what it adds to other threads' particles as ghosts, applied by their owner
@@ -492,28 +488,11 @@ void Simulation::force_pass() {
         bsrc.v = reinterpret_cast<const double*>(V); bsrc.w = reinterpret_cast<const double*>(W);
         bsrc.m = M; bsrc.iinv = IINV; bsrc.hist = Tang ? reinterpret_cast<const double*>(H) : nullptr;
         auto flush = [&] {
-            if (vec && gather_fn_) {
+            if (vec) {
+                // The per-contact inputs of the packed pairs (the AVX-512 gather stage).
                 gather_fn_(B, bsrc);
                 if (!uniform)
                     for (int m = 0; m < B.n; ++m) put_constants(B, m, PP[std::size_t(MAT[B.i[m]]) * nm + MAT[B.j[m]]]);
-            } else if (vec) {
-                // The per-contact inputs of the packed pairs (scalar loads: vector gathers
-                // measured slower).
-                for (int m = 0; m < B.n; ++m) {
-                    const Index i = B.i[m], j = B.j[m];
-                    B.mi[m] = M[i]; B.mj[m] = M[j]; B.ii[m] = IINV[i]; B.ij[m] = IINV[j];
-                    const Vec3 vr = V[i] - V[j];
-                    B.vx[m] = vr.x(); B.vy[m] = vr.y(); B.vz[m] = vr.z();
-                    const Vec3& wi = W[i];
-                    const Vec3& wj = W[j];
-                    B.wix[m] = wi.x(); B.wiy[m] = wi.y(); B.wiz[m] = wi.z();
-                    B.wjx[m] = wj.x(); B.wjy[m] = wj.y(); B.wjz[m] = wj.z();
-                    if constexpr (Tang) {
-                        const Vec3& h = H[B.k[m]];
-                        B.hx[m] = h.x(); B.hy[m] = h.y(); B.hz[m] = h.z();
-                    }
-                    if (!uniform) put_constants(B, m, PP[std::size_t(MAT[i]) * nm + MAT[j]]);
-                }
             }
             // Whole vectors of eight lanes (the lanes past n hold an earlier batch's inputs,
             // their results are not read): every contact then goes through the kernel's
@@ -759,8 +738,7 @@ StepStatus Simulation::step() {
     if (model_.skin_steps > 0 && !share) need_rebuild_ = true;
     // The rows of the force passes: each thread drifts the particles whose forces it writes
     // (a particle's data crossing between the two cores costs more than the drift itself).
-    if (split_.size() != std::size_t(pool_->serial(N) ? 1 : pool_->size()) + 1 || split_.back() != N) balance_rows();
-    const DriftFn drift = x_at_build_.size() == N ? drift_fn_ : nullptr;
+    const DriftFn drift = drift_fn_;
     DriftArgs da;
     if (drift) {
         da.x = p_.x.data()->data(); da.v = p_.v.data()->data(); da.w = p_.w.data()->data();

@@ -210,9 +210,12 @@ private:
     std::vector<std::uint16_t> perm_u16_;
     std::vector<std::uint32_t> perm_u32_;
     void balance_rows();
+    /// Runs fn(begin, end, tid) on the row blocks of the particles [0, n) (n = the particle
+    /// count), balancing them first where they do not fit the count.
     template <class F>
     void for_rows(std::size_t n, F&& fn) {
         if (pool_->serial(n)) { fn(std::size_t(0), n, 0); return; }
+        if (split_.size() != std::size_t(pool_->size()) + 1 || split_.back() != n) balance_rows();
         pool_->run([&](int tid) { fn(split_[tid], split_[tid + 1], tid); });
     }
     double max_overlap_ = 0;
