@@ -7,6 +7,7 @@ add_executable(hopperdem
   bench_command.cpp
   peer_export.cpp
   study_command.cpp
+  cache_command.cpp
   sweep_study.cpp
   sweep_command.cpp
   analyze_command.cpp

@@ -1,4 +1,6 @@
 #include "bench_command.h"
+
+#include "hopper/io/beds.h"
 #include "peer_export.h"
 
 #include "hopper/hopper.h"
@@ -126,29 +128,28 @@ int bench_scene(const BenchOptions& opt) {
     // (simulation.skin, simulation.skin_steps) change how fast, not what, the engine computes:
     // they are left out of the key, so that they can be compared on one bed.
     namespace fs = std::filesystem;
-    fs::path cache;
-    if (!opt.cache_dir.empty()) {
-        std::ostringstream key;
-        key << std::ifstream(opt.scene).rdbuf();
-        for (const auto& s : opt.sets)
-            if (s.rfind("simulation.skin", 0) != 0) key << "\n--set " << s;
-        std::uint64_t h = 1469598103934665603ull;  // FNV-1a
-        for (unsigned char c : key.str()) { h ^= c; h *= 1099511628211ull; }
-        char name[64];
-        std::snprintf(name, sizeof name, "-%016llx.h5", (unsigned long long)h);
-        cache = fs::path(opt.cache_dir) / (fs::path(opt.scene).stem().string() + name);
+    const hopper::io::BedCache cache(opt.cache_dir.empty() ? fs::path() : fs::path(opt.cache_dir));
+    std::string scene_text;
+    {
+        std::ostringstream s;
+        s << std::ifstream(opt.scene).rdbuf();
+        scene_text = s.str();
     }
+    const std::string key = hopper::io::bed_key(scene_text, opt.sets, -1, {"simulation.skin"});
+    const std::string stem = fs::path(opt.scene).stem().string();
     bool loaded_bed = false;
-    if (!cache.empty() && !opt.refill && fs::exists(cache)) {
+    if (!opt.cache_dir.empty() && !opt.refill) {
         hopper::Archive ar;
-        std::string err;
-        if (hopper::io::read_checkpoint(cache, ar, err) && (err = run.load(ar)).empty() &&
-            run.phase() != hopper::RunPhase::filling) {
-            loaded_bed = true;
-            std::fprintf(stderr, "bench %s: settled bed of %zu particles from %s (--refill to fill anew)\n", opt.scene.c_str(),
-                         run.sim().particles().size(), cache.string().c_str());
-        } else {
-            std::fprintf(stderr, "bench: the cached bed %s cannot be used (%s): filling anew\n", cache.string().c_str(), err.c_str());
+        std::string why;
+        if (cache.find(stem, key, ar, why)) {
+            if (auto* hop = run.hopper(); hop && (why = hop->load_bed(ar)).empty()) {
+                loaded_bed = true;
+                std::fprintf(stderr, "bench %s: settled bed of %zu particles from %s (--refill to fill anew)\n", opt.scene.c_str(),
+                             run.sim().particles().size(), cache.file_for(stem, key).c_str());
+            }
+        }
+        if (!loaded_bed && !why.empty()) {
+            std::fprintf(stderr, "bench: the cached bed cannot be used (%s): filling anew\n", why.c_str());
             made = hopper::make_run(scene, opt.threads);
         }
     }
@@ -160,14 +161,12 @@ int bench_scene(const BenchOptions& opt) {
                 std::cerr << "error: the fill stopped at " << hopper::describe_stop(brun.report()) << "\n";
                 return 1;
             }
-        if (!cache.empty()) {
-            std::error_code ec;
-            fs::create_directories(cache.parent_path(), ec);
+        if (!opt.cache_dir.empty()) {
             hopper::Archive ar;
             brun.save(ar);
             std::string err;
-            if (!hopper::io::write_checkpoint(ar, cache, err))
-                std::fprintf(stderr, "bench: could not cache the settled bed in %s (%s)\n", cache.string().c_str(), err.c_str());
+            if (!cache.store(stem, key, scene.name, std::move(ar), err))
+                std::fprintf(stderr, "bench: could not cache the settled bed in %s (%s)\n", cache.dir().c_str(), err.c_str());
         }
     }
     if (!opt.export_peer.empty()) return export_peer(brun, scene, opt.export_peer);

@@ -19,7 +19,7 @@ struct BenchOptions {
     /// the energy guard's look.
     bool parts = false;
     /// Directory of cached settled beds ("" : always fill); --refill ignores and rewrites the cache.
-    std::string cache_dir = "runs/bench-cache";
+    std::string cache_dir = "runs/bed-cache";  // main sets hopper::io::BedCache::default_dir()
     bool refill = false;
     /// Write the settled bed and the hopper for a peer code (LIGGGHTS) into this directory and
     /// exit without timing ("": time as usual; app/peer_export.h).

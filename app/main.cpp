@@ -10,6 +10,8 @@
 #endif
 #include "run_command.h"
 #include "study_command.h"
+#include "cache_command.h"
+#include "hopper/io/beds.h"
 #ifdef HOPPER_WITH_RENDER
 #include "gui/gui_app.h"
 #include "render/render_command.h"
@@ -86,6 +88,9 @@ int main(int argc, char** argv) {
     run_cmd->add_option("--threads", run.threads, "Engine threads (default: the scene's simulation.threads, 0 = all hardware threads)");
     run_cmd->add_option("--trace", run.trace, "Comma-separated particle ids whose position, velocity, angular velocity and contact force are written every step to trace.csv")
         ->delimiter(',');
+    run_cmd->add_option("--bed", run.bed, "Start from this settled bed (a file written by --save-bed or the bed cache): the fill is skipped, the scene's dt, contact coefficients, materials and discharge settings apply");
+    run_cmd->add_option("--save-bed", run.save_bed, "Write the settled bed to this file when it settles (for --bed: one bed, several discharges)");
+    run_cmd->add_flag("--bed-cache", run.bed_cache, "Take the settled bed from the bed cache when this scene, its --set and --threads filled one before; else store it there ($HOPPERDEM_BED_CACHE, default runs/bed-cache; hopperdem cache lists and clears it)");
     run_cmd->add_flag("--quiet", run.quiet, "No progress output");
     run_cmd->add_flag("--overwrite", run.overwrite, "--out holds an earlier run: remove that run's files first (without it the run is refused; other files are kept)");
 
@@ -97,7 +102,8 @@ int main(int argc, char** argv) {
     bench_cmd->add_option("--phase", bench.phase, "What is timed: discharge (the cached settled bed) or fill (placement, fill and settling to the settled bed)")
         ->check(CLI::IsMember({"discharge", "fill"}));
     bench_cmd->add_option("--json", bench.json, "Also write the figures to this JSON file");
-    bench_cmd->add_option("--cache", bench.cache_dir, "Directory of cached settled beds, keyed by the scene text and --set (\"\": no cache; default runs/bench-cache)");
+    bench.cache_dir = hopper::io::BedCache::default_dir().string();
+    bench_cmd->add_option("--cache", bench.cache_dir, "Directory of cached settled beds, keyed by the scene text and --set (\"\": no cache; default the bed cache: $HOPPERDEM_BED_CACHE, else runs/bed-cache)");
     bench_cmd->add_option("--export-peer", bench.export_peer, "Write the settled bed and the hopper walls for LIGGGHTS (bench/peers/liggghts/) into this directory and exit without timing");
     bench_cmd->add_flag("--refill", bench.refill, "Fill and settle anew even if a cached bed exists (and rewrite the cache)");
     bench_cmd->add_flag("--parts", bench.parts, "Also time each optional part on and off (interleaved blocks on the same flow) and the guards");
@@ -118,6 +124,8 @@ int main(int argc, char** argv) {
     study_cmd->add_option("--threads", study.threads, "Engine threads of each run");
     study_cmd->add_option("--bed-height", study.bed_height, "The scene's bed height, for the shorter-bed rungs (m)");
     study_cmd->add_option("--set", study.sets, "Override a scene key in every run (repeatable)")->take_all();
+    study_cmd->add_option("--seeds", study.seeds, "Random fills of the reference (the scatter band); each rung discharges every one of their settled beds (default 3)");
+    study_cmd->add_option("--groups", study.groups, "Run only these groups of the ladder: dt, youngs_modulus, skin, bed (comma-separated; default all)")->delimiter(',');
 
     hopperapp::AnalyzeOptions analyze;
     auto* analyze_cmd = app.add_subcommand("analyze", "The seed's measurements over the first half of the discharge, from RUN_DIR/run.h5: CSV and PNG plots in RUN_DIR/analysis/");
@@ -132,6 +140,12 @@ int main(int argc, char** argv) {
     sweep_cmd->add_option("--threads", sweep.threads, "Engine threads of each case (default: the study's [study] threads, else each scene's)");
     sweep_cmd->add_flag("--collect", sweep.collect, "Build the study's table (OUT/study.md, OUT/study.csv) from whatever has finished; run nothing");
     sweep_cmd->add_flag("--status", sweep.status, "Show each case's state (done, running, interrupted, waiting, failed) and ETA; run nothing");
+
+    std::string cache_action, cache_dir = hopper::io::BedCache::default_dir().string();
+    auto* cache_cmd = app.add_subcommand("cache", "The settled-bed cache (run --bed-cache, bench, the GUI's refill): list or clear it");
+    cache_cmd->add_option("action", cache_action, "list (each bed, its size and when last used) or clear (remove every cached bed)")
+        ->required()->check(CLI::IsMember({"list", "clear"}));
+    cache_cmd->add_option("--dir", cache_dir, "The cache's directory (default $HOPPERDEM_BED_CACHE, else runs/bed-cache)");
 
     auto* keys_cmd = app.add_subcommand("keys", "List every scene key with its unit, range and meaning (Markdown)");
 
@@ -160,6 +174,7 @@ int main(int argc, char** argv) {
             if (rc >= 0) return rc;
         }
 #endif
+        if (*cache_cmd) return hopperapp::cache_command(cache_action, cache_dir);
         if (*keys_cmd) {
             std::cout << hopper::params_markdown();
             return 0;

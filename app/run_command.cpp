@@ -6,7 +6,9 @@
 #include "progress.h"
 
 #include "hopper/hopper.h"
+#include "hopper/io/beds.h"
 #include "hopper/io/files.h"
+#include "hopper/io/h5.h"
 #include "hopper/run.h"
 #include "hopper/scene.h"
 #include "hopper/simulation.h"
@@ -365,6 +367,15 @@ public:
     int resume(const hopper::Archive& ckpt);
     /// A new run: the first rows.
     void begin();
+    /// A new run from a settled bed (`from`: where it came from, for the log and summary.json).
+    /// Returns 0 or the exit code.
+    int start_from_bed(const hopper::Archive& bed, const std::string& from);
+    /// Write the settled bed to `file` (cache: into the bed cache under key) once it settles.
+    void save_bed_at_settle(fs::path file, const hopper::io::BedCache* cache, std::string key) {
+        save_bed_file_ = std::move(file);
+        save_cache_ = cache;
+        bed_key_ = std::move(key);
+    }
     int execute();
 
 private:
@@ -372,6 +383,8 @@ private:
     bool start_output(std::string& err);
     void checkpoint(bool finished);
     void snapshot();
+    /// The settled bed to its file or the cache (the step the bed settled on).
+    void save_bed();
     Outcome loop();
     /// The progress line every 64 steps, and the scenario's new log lines.
     void show_progress(Progress& progress);
@@ -394,6 +407,12 @@ private:
     fs::path out_;
     bool want_snapshots_ = false;
     std::uint64_t resumed_from_ = 0;
+    std::string bed_from_;         ///< the settled bed this run started from ("": its own fill)
+    fs::path save_bed_file_;       ///< where to write the settled bed ("": nowhere)
+    const hopper::io::BedCache* save_cache_ = nullptr;
+    std::string bed_key_;
+    std::string bed_saved_;        ///< where it was written
+    bool bed_done_ = false;        ///< saved, or not to be
     std::uint64_t every_ = 1;  ///< steps between time-series rows
     std::size_t log_shown_ = 0;
     RunTables rec_;
@@ -424,6 +443,48 @@ void RunCommand::begin() {
     if (want_snapshots_) sim_.refresh_forces();  // collision forces of the first snapshot
     rec_.add_series_row(run_);
     rec_.add_trace_rows(sim_, opt_.trace);
+}
+
+int RunCommand::start_from_bed(const hopper::Archive& bed, const std::string& from) {
+    hopper::HopperRun* hop = run_.hopper();
+    const std::string err = hop ? hop->load_bed(bed) : "the scene is no hopper scene";
+    if (!err.empty()) {
+        std::cerr << "error: --bed " << from << ": " << err << ". Fix: pass a bed written by hopperdem run --save-bed (or "
+                  << "--bed-cache) for a hopper of the same size, or leave --bed out to fill anew\n";
+        return 2;
+    }
+    bed_from_ = from;
+    bed_done_ = true;
+    if (!opt_.quiet)
+        std::fprintf(stderr, "bed: %zu settled particles from %s (t = %.4f s; the fill is skipped, this scene's dt %.3g s and "
+                     "contact settings apply)\n", sim_.particles().size(), from.c_str(), sim_.time(), sim_.model().dt);
+    // The bed's forces are those of its last step (no refresh: the same bits as the run that
+    // filled it); the collision-force field of the snapshots needs them recorded from here on.
+    if (want_snapshots_ && !sim_.particles().force_recording()) sim_.set_force_recording(true);
+    rec_.next_checkpoint = sim_.time() + scene_.output.checkpoint_every;
+    rec_.add_series_row(run_);
+    rec_.add_trace_rows(sim_, opt_.trace);
+    return 0;
+}
+
+void RunCommand::save_bed() {
+    bed_done_ = true;
+    hopper::Archive ar;
+    run_.save(ar);
+    std::string err;
+    bool ok;
+    if (save_cache_) {
+        ok = save_cache_->store(fs::path(opt_.scene).stem().string(), bed_key_, scene_.name, std::move(ar), err);
+        if (ok) bed_saved_ = save_cache_->file_for(fs::path(opt_.scene).stem().string(), bed_key_).string();
+    } else {
+        hopper::io::tag_bed(ar, bed_key_, scene_.name);
+        std::error_code ec;
+        if (save_bed_file_.has_parent_path()) fs::create_directories(save_bed_file_.parent_path(), ec);
+        ok = hopper::io::write_checkpoint(ar, save_bed_file_, err);
+        if (ok) bed_saved_ = save_bed_file_.string();
+    }
+    if (!ok) std::fprintf(stderr, "warning: the settled bed could not be written (%s); the run goes on\n", err.c_str());
+    else if (!opt_.quiet) std::fprintf(stderr, "bed: the settled bed written to %s\n", bed_saved_.c_str());
 }
 
 void RunCommand::print_header() const {
@@ -536,6 +597,7 @@ Outcome RunCommand::loop() {
         rec_.add_trace_rows(sim_, opt_.trace);
         if (s % every_ == 0) rec_.add_series_row(run_);
         if (o.status != hopper::StepStatus::ok) break;
+        if (!bed_done_ && (save_cache_ || !save_bed_file_.empty()) && run_.hopper() && run_.hopper()->bed_settled()) save_bed();
         const bool last = run_.finished();
         if (want_snapshots_ && (sim_.time() >= rec_.next_snapshot - half_dt || last)) {
             snapshot();
@@ -564,6 +626,8 @@ nlohmann::ordered_json RunCommand::summary(const Outcome& o) const {
                                                        : "completed";
     if (o.status != hopper::StepStatus::ok) j["stop"] = hopper::describe_stop(run_.report());
     if (resumed_from_) j["resumed_from_step"] = resumed_from_;
+    if (!bed_from_.empty()) j["bed_from"] = bed_from_;
+    if (!bed_saved_.empty()) j["bed_saved"] = bed_saved_;
     j["particles"] = sim_.particles().size();
     j["steps"] = sim_.steps();
     j["dt_s"] = sim_.model().dt;
@@ -710,6 +774,11 @@ int run_scene(const RunOptions& opt_in) {
     // --resume DIR: the scene, its overrides and the state come from DIR/checkpoint.h5.
     hopper::Archive ckpt;
     std::string scene_text;
+    if (!opt.resume.empty() && (!opt.bed.empty() || !opt.save_bed.empty() || opt.bed_cache)) {
+        std::cerr << "error: --bed, --save-bed and --bed-cache start a run; --resume continues one (its bed is in its checkpoint). "
+                     "Fix: leave them out with --resume\n";
+        return 2;
+    }
     if (!opt.resume.empty()) {
         if (int rc = resolve_resume(opt, ckpt, scene_text)) return rc;
     } else if (opt.scene.empty()) {
@@ -737,11 +806,44 @@ int run_scene(const RunOptions& opt_in) {
     }
     auto& setup = std::get<hopper::RunSetup>(made);
     const fs::path out = opt.out.empty() ? fs::path("runs") / scene.name : fs::path(opt.out);
+    // Settled beds: --bed FILE, --save-bed FILE, --bed-cache (checked before the output directory is touched).
+    const bool beds = !opt.bed.empty() || !opt.save_bed.empty() || opt.bed_cache;
+    if (beds && !setup.run->hopper()) {
+        std::cerr << "error: --bed, --save-bed and --bed-cache need a hopper scene (a [hopper] table); " << opt.scene << " has none\n";
+        return 2;
+    }
+    if (!opt.bed.empty() && (opt.bed_cache || !opt.save_bed.empty())) {
+        std::cerr << "error: --bed " << opt.bed << " starts from a bed that is already settled: --save-bed and --bed-cache have "
+                     "nothing to store. Fix: leave them out\n";
+        return 2;
+    }
+    const hopper::io::BedCache cache(opt.bed_cache_dir.empty() ? hopper::io::BedCache::default_dir() : fs::path(opt.bed_cache_dir));
+    const std::string key = hopper::io::bed_key(scene_text, opt.sets, setup.run->sim().threads());
+    const std::string stem = fs::path(opt.scene).stem().string();
+    hopper::Archive bed;
+    std::string bed_from;
+    if (!opt.bed.empty()) {
+        std::string err;
+        if (!fs::exists(opt.bed) || !hopper::io::read_checkpoint(opt.bed, bed, err)) {
+            std::cerr << "error: --bed " << opt.bed << ": " << (fs::exists(opt.bed) ? err : "no such file")
+                      << ". Fix: write one with hopperdem run SCENE --save-bed FILE\n";
+            return 2;
+        }
+        bed_from = opt.bed;
+    } else if (opt.bed_cache) {
+        std::string why;
+        if (cache.find(stem, key, bed, why)) bed_from = cache.file_for(stem, key).string();
+        else if (!why.empty() && !opt.quiet) std::fprintf(stderr, "note: the bed cache cannot be used: %s; filling anew\n", why.c_str());
+    }
     if (int rc = prepare_out_dir(out, !opt.resume.empty(), opt.overwrite)) return rc;
     RunCommand cmd(opt, scene, scene_text, setup, out);
     if (!opt.resume.empty()) {
         if (int rc = cmd.resume(ckpt)) return rc;
+    } else if (!bed_from.empty()) {
+        if (int rc = cmd.start_from_bed(bed, bed_from)) return rc;
     } else {
+        if (!opt.save_bed.empty()) cmd.save_bed_at_settle(opt.save_bed, nullptr, key);
+        else if (opt.bed_cache) cmd.save_bed_at_settle({}, &cache, key);
         cmd.begin();
     }
     return cmd.execute();

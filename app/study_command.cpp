@@ -4,6 +4,8 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -30,6 +32,8 @@ struct Outcome {
     bool jammed = false;  ///< the flow stopped with most of the bed left: reported as a jam, no error figure
     int exit_code = 0;  ///< the rung's `hopperdem run`
     double rate = 0, bulk = 0, tdis = 0, wall = 0;
+    double overlap = 0;         ///< largest overlap ratio of the run
+    long filled = 0;            ///< particles in the settled bed
     std::string note;
 };
 
@@ -46,13 +50,14 @@ std::string self_exe() {
     return n > 0 ? std::string(buf, std::size_t(n)) : "hopperdem";
 }
 
-Outcome run_rung(const std::string& scene, const Rung& r, const fs::path& dir, int threads) {
+Outcome run_rung(const std::string& scene, const Rung& r, const fs::path& dir, int threads, const std::string& bed_args) {
     // The study times the engine: no snapshots, VTK or analysis (checkpoints only at the end).
     // Each rung owns its directory: a study run again replaces its earlier rungs (--overwrite).
     std::string cmd = "'" + self_exe() + "' run '" + scene + "' --quiet --overwrite --out '" + dir.string() +
                       "' --set output.snapshots=false --set output.analyze=false --set output.checkpoint_every=0";
     if (threads > 0) cmd += " --threads " + std::to_string(threads);
     for (const auto& s : r.sets) cmd += " --set '" + s + "'";
+    cmd += bed_args;
     cmd += " > '" + (dir.string() + ".log") + "' 2>&1";
     fs::create_directories(dir.parent_path());
     const int rc = std::system(cmd.c_str());
@@ -63,6 +68,8 @@ Outcome run_rung(const std::string& scene, const Rung& r, const fs::path& dir, i
     nlohmann::json j;
     in >> j;
     o.wall = j.value("wall_time_s", 0.0);
+    o.overlap = j.value("max_overlap_ratio", 0.0);
+    o.filled = j.value("particles_filled", 0L);
     if (WEXITSTATUS(rc) != 0 || j.value("status", "") != "completed") {
         o.note = "stopped by a guard (see " + dir.string() + ".log)";
         return o;
@@ -136,60 +143,182 @@ int study_error_vs_time(const StudyOptions& opt) {
         std::cerr << "error: cannot open scene file '" << opt.scene << "'\n";
         return 2;
     }
-    // The ladder: the reference is half the seed's dt; each rung makes one setting cheaper.
+    if (opt.seeds < 1 || opt.seeds > 20) {
+        std::cerr << "error: --seeds " << opt.seeds << " is out of range [1, 20]: the number of random fills of the reference "
+                  << "(the scatter band). Fix: e.g. --seeds 3\n";
+        return 2;
+    }
+    // The ladder: the reference is half the seed's dt; each rung makes one setting cheaper. The
+    // rungs of dt, Young's modulus and skin discharge the reference's own settled bed (loaded,
+    // then the rung's setting applied), so that the fill's randomness is out of their error;
+    // the shorter beds fill their own. The Young's-modulus rungs let the bed settle for 0.05 s
+    // under their stiffness before the outlet opens (its overlaps were the reference's).
     const std::string big = "simulation.allow_large_dt=true";
-    std::vector<Rung> rungs = {
-        {"dt 0.5x (reference)", "reference", {"simulation.dt=1e-5", big}},
+    const std::string resettle = "discharge.open_delay=0.05";
+    const std::vector<Rung> ladder = {
         {"dt 1x", "dt", {"simulation.dt=2e-5", big}},
         {"dt 2x", "dt", {"simulation.dt=4e-5", big}},
         {"dt 4x", "dt", {"simulation.dt=8e-5", big}},
-        {"Y 1 GPa", "youngs_modulus", {"materials.glass.youngs_modulus=1e9", "wall_material.youngs_modulus=1e9", "simulation.dt=\"auto\""}},
-        {"Y 0.1 GPa (auto dt)", "youngs_modulus", {"simulation.dt=\"auto\""}},
-        {"Y 30 MPa", "youngs_modulus", {"materials.glass.youngs_modulus=3e7", "wall_material.youngs_modulus=3e7", "simulation.dt=\"auto\""}},
-        {"Y 10 MPa", "youngs_modulus", {"materials.glass.youngs_modulus=1e7", "wall_material.youngs_modulus=1e7", "simulation.dt=\"auto\""}},
+        {"dt auto", "dt", {"simulation.dt=\"auto\""}},
+        {"Y 1 GPa", "youngs_modulus", {"materials.glass.youngs_modulus=1e9", "wall_material.youngs_modulus=1e9", "simulation.dt=\"auto\"", resettle}},
+        {"Y 0.1 GPa (auto dt)", "youngs_modulus", {"simulation.dt=\"auto\"", resettle}},
+        {"Y 30 MPa", "youngs_modulus", {"materials.glass.youngs_modulus=3e7", "wall_material.youngs_modulus=3e7", "simulation.dt=\"auto\"", resettle}},
+        {"Y 10 MPa", "youngs_modulus", {"materials.glass.youngs_modulus=1e7", "wall_material.youngs_modulus=1e7", "simulation.dt=\"auto\"", resettle}},
         {"skin 0.05 d", "skin", {"simulation.dt=1e-5", big, "simulation.skin=0.00025"}},
         {"skin 0.3 d", "skin", {"simulation.dt=1e-5", big, "simulation.skin=0.0015"}},
         {"bed 3/4", "bed", {"simulation.dt=1e-5", big, "fill.bed_height=" + fmt(0.75 * opt.bed_height, 6)}},
         {"bed 1/2", "bed", {"simulation.dt=1e-5", big, "fill.bed_height=" + fmt(0.5 * opt.bed_height, 6)}},
-        // The reference again with other random fills: the scatter of one realisation, the floor
-        // below which a rung's error is not resolved.
-        {"reference, seed 2", "scatter", {"simulation.dt=1e-5", big, "simulation.seed=2"}},
-        {"reference, seed 3", "scatter", {"simulation.dt=1e-5", big, "simulation.seed=3"}},
     };
-    for (auto& r : rungs) r.sets.insert(r.sets.end(), opt.sets.begin(), opt.sets.end());
+    auto wanted = [&](const std::string& group) {
+        if (opt.groups.empty()) return true;
+        for (const auto& g : opt.groups) if (g == group) return true;
+        return false;
+    };
+    for (const auto& g : opt.groups)
+        if (g != "dt" && g != "youngs_modulus" && g != "skin" && g != "bed") {
+            std::cerr << "error: --groups: '" << g << "' is no group of the ladder; the groups are dt, youngs_modulus, skin, bed\n";
+            return 2;
+        }
     const fs::path out = opt.out.empty() ? fs::path("runs/study-error-vs-time") : fs::path(opt.out);
-    std::vector<Outcome> res;
-    for (std::size_t k = 0; k < rungs.size(); ++k) {
-        std::fprintf(stderr, "study: %zu/%zu %s ...\n", k + 1, rungs.size(), rungs[k].name.c_str());
-        res.push_back(run_rung(opt.scene, rungs[k], out / ("rung" + std::to_string(k)), opt.threads));
-        if (!res.back().ok) std::fprintf(stderr, "study: %s: %s\n", rungs[k].name.c_str(), res.back().note.c_str());
+    const Rung ref_rung{"dt 0.5x (reference)", "reference", {"simulation.dt=1e-5", big}};
+    auto with = [&](Rung r, int seed) {
+        r.sets.push_back("simulation.seed=" + std::to_string(seed));
+        r.sets.insert(r.sets.end(), opt.sets.begin(), opt.sets.end());
+        return r;
+    };
+    // The reference on each seed's fill, each writing its settled bed.
+    std::vector<Outcome> refs;
+    for (int s = 1; s <= opt.seeds; ++s) {
+        std::fprintf(stderr, "study: reference, seed %d of %d ...\n", s, opt.seeds);
+        const fs::path bed = out / ("bed-seed" + std::to_string(s) + ".h5");
+        refs.push_back(run_rung(opt.scene, with(ref_rung, s), out / ("reference-seed" + std::to_string(s)), opt.threads,
+                                " --save-bed '" + bed.string() + "'"));
+        if (refs.back().jammed) {
+            // A jam of the reference is a result of that fill (an arch over the outlet): its bed
+            // is left out of the rungs and of the scatter band.
+            std::fprintf(stderr, "study: the reference on seed %d %s: its bed is left out\n", s, refs.back().note.c_str());
+        } else if (!refs.back().ok) {
+            std::cerr << "error: the reference run (seed " << s << ") failed: " << refs.back().note << "\n";
+            return refs.back().exit_code == 2 ? 2 : 1;  // the scene or a --set is bad input for every rung
+        }
     }
-    const Outcome& ref = res[0];
-    if (!ref.ok) {
-        std::cerr << "error: the reference run failed: " << ref.note << "\n";
-        return ref.exit_code == 2 ? 2 : 1;  // the scene or a --set is bad input for every rung
+    std::size_t ref0 = 0;
+    while (ref0 < refs.size() && !refs[ref0].ok) ++ref0;
+    if (ref0 == refs.size()) {
+        std::cerr << "error: the reference jammed on every seed's fill (" << refs.size() << "): the outlet is too small for "
+                  << "this PSD; the study needs a flowing reference. Fix: a wider outlet, or more seeds (--seeds)\n";
+        return 1;
     }
+    // Each rung: on every seed's bed (bed-sharing groups), or its own fill of seed 1 (bed).
+    struct Row {
+        const Rung* rung;
+        std::vector<Outcome> runs;  ///< one per seed (bed: one)
+        std::vector<double> err;    ///< rate error against the same seed's reference
+        std::vector<std::size_t> seed;  ///< the seed (from 0) of each run
+    };
+    std::vector<Row> rows;
+    for (const auto& r : ladder) {
+        if (!wanted(r.group)) continue;
+        Row row{&r, {}, {}, {}};
+        const bool own_fill = r.group == "bed";
+        for (int s = own_fill ? int(ref0) + 1 : 1; s <= (own_fill ? int(ref0) + 1 : opt.seeds); ++s) {
+            if (!refs[std::size_t(s - 1)].ok) continue;  // that seed's reference jammed
+            std::fprintf(stderr, "study: %s%s ...\n", r.name.c_str(), own_fill ? " (its own fill)" : (", bed of seed " + std::to_string(s)).c_str());
+            const fs::path bed = out / ("bed-seed" + std::to_string(s) + ".h5");
+            std::string dir = r.name;
+            for (char& c : dir) if (!std::isalnum(static_cast<unsigned char>(c))) c = '-';
+            row.runs.push_back(run_rung(opt.scene, with(r, s), out / (dir + "-seed" + std::to_string(s)), opt.threads,
+                                        own_fill ? std::string() : " --bed '" + bed.string() + "'"));
+            row.seed.push_back(std::size_t(s - 1));
+            const Outcome& o = row.runs.back();
+            if (!o.ok) std::fprintf(stderr, "study: %s: %s\n", r.name.c_str(), o.note.c_str());
+            else row.err.push_back(o.rate / refs[std::size_t(s - 1)].rate - 1);
+        }
+        rows.push_back(std::move(row));
+    }
+    // The scatter band: the reference's rate over the seeds' fills.
+    double mean = 0, sd = 0;
+    std::size_t nok = 0;
+    for (const auto& r : refs) if (r.ok) { mean += r.rate; ++nok; }
+    mean /= double(nok);
+    for (const auto& r : refs) if (r.ok) sd += (r.rate - mean) * (r.rate - mean);
+    sd = nok > 1 ? std::sqrt(sd / double(nok - 1)) : 0.0;
+    const Outcome& ref = refs[ref0];
+    auto pct = [](double e) { return fmt(100 * e, 3) + " %"; };
     std::ostringstream md, csv;
-    md << "| setting | rate (kg/s) | error | bulk density (kg/m^3) | error | discharge time (s) | error | wall time (s) |\n"
-       << "|---|---|---|---|---|---|---|---|\n";
-    csv << "setting,group,ok,rate_kg_s,rate_error,bulk_density,bulk_error,discharge_time_s,time_error,wall_time_s\n";
-    for (std::size_t k = 0; k < rungs.size(); ++k) {
-        const auto& o = res[k];
+    md << "Reference (dt 1e-5 s) over " << nok << " random fill" << (nok > 1 ? "s" : "") << ": rate " << fmt(mean, 5) << " kg/s";
+    if (nok < refs.size()) md << " (" << refs.size() - nok << " more jammed: left out)";
+    if (nok > 1) md << ", standard deviation " << pct(sd / mean) << " of it (the scatter band: a rung's error below it is not resolved by one fill)";
+    md << ". Each rung of dt, Young's modulus and skin discharges the reference's settled bed of each seed; its error is against the "
+          "same bed's reference (mean, and the range over the seeds). The shorter beds fill their own (seed 1).\n\n";
+    md << "| setting | beds | rate (kg/s) | rate error (mean) | range over beds | bulk density error | discharge time error | largest overlap | wall time (s) |\n"
+       << "|---|---|---|---|---|---|---|---|---|\n";
+    csv << "setting,group,ok,rate_kg_s,rate_error,bulk_density,bulk_error,discharge_time_s,time_error,wall_time_s,rate_error_min,rate_error_max,beds,max_overlap_ratio,scatter_sd\n";
+    for (std::size_t s = 0; s < refs.size(); ++s) {
+        const auto& o = refs[s];
         if (!o.ok) {
-            md << "| " << rungs[k].name << " | " << o.note << " | | | | | | " << fmt(o.wall) << " |\n";
-            csv << rungs[k].name << "," << rungs[k].group << (o.jammed ? ",jam" : ",0") << ",,,,,,," << o.wall << "\n";
+            md << "| reference, seed " << s + 1 << " | own fill | " << o.note << " | | | | | | " << fmt(o.wall) << " |\n";
+            csv << "reference, seed " << s + 1 << ",scatter,jam,,,,,,," << o.wall << ",,,1,,\n";
             continue;
         }
-        auto pct = [](double a, double b) { return fmt(100 * (a / b - 1), 3) + " %"; };
-        md << "| " << rungs[k].name << " | " << fmt(o.rate, 4) << " | " << pct(o.rate, ref.rate) << " | " << fmt(o.bulk, 5) << " | "
-           << pct(o.bulk, ref.bulk) << " | " << fmt(o.tdis, 4) << " | " << pct(o.tdis, ref.tdis) << " | " << fmt(o.wall) << " |\n";
-        csv << rungs[k].name << "," << rungs[k].group << ",1," << o.rate << "," << o.rate / ref.rate - 1 << "," << o.bulk << ","
-            << o.bulk / ref.bulk - 1 << "," << o.tdis << "," << o.tdis / ref.tdis - 1 << "," << o.wall << "\n";
+        md << "| reference, seed " << s + 1 << " | own fill | " << fmt(o.rate, 5) << " | " << pct(o.rate / ref.rate - 1) << " | | "
+           << pct(o.bulk / ref.bulk - 1) << " | " << pct(o.tdis / ref.tdis - 1) << " | " << fmt(o.overlap, 3) << " | " << fmt(o.wall) << " |\n";
+        csv << (s == ref0 ? std::string("dt 0.5x (reference)") : "reference, seed " + std::to_string(s + 1)) << ","
+            << (s == ref0 ? "reference" : "scatter") << ",1," << o.rate << "," << o.rate / ref.rate - 1 << "," << o.bulk << ","
+            << o.bulk / ref.bulk - 1 << "," << o.tdis << "," << o.tdis / ref.tdis - 1 << "," << o.wall << ",,," << 1 << "," << o.overlap
+            << "," << (nok > 1 ? sd / mean : 0.0) << "\n";
+    }
+    std::vector<Rung> plot_rungs;
+    std::vector<Outcome> plot_out;
+    for (const auto& row : rows) {
+        const Rung& r = *row.rung;
+        std::vector<const Outcome*> ok;
+        for (const auto& o : row.runs) if (o.ok) ok.push_back(&o);
+        if (ok.empty()) {
+            const Outcome& o = row.runs.front();
+            md << "| " << r.name << " | " << row.runs.size() << " | " << o.note << " | | | | | | " << fmt(o.wall) << " |\n";
+            csv << r.name << "," << r.group << (o.jammed ? ",jam" : ",0") << ",,,,,,," << o.wall << ",,," << row.runs.size() << ",,\n";
+            continue;
+        }
+        double e = 0, emin = 1e300, emax = -1e300, rate = 0, bulk = 0, tdis = 0, wall = 0, ov = 0, be = 0, te = 0;
+        for (std::size_t k = 0; k < row.runs.size(); ++k) {
+            const Outcome& o = row.runs[k];
+            if (!o.ok) continue;
+            const Outcome& rf = refs[row.seed[k]];
+            const double ek = o.rate / rf.rate - 1;
+            e += ek; emin = std::min(emin, ek); emax = std::max(emax, ek);
+            rate += o.rate; bulk += o.bulk; tdis += o.tdis; wall += o.wall; ov = std::max(ov, o.overlap);
+            be += o.bulk / rf.bulk - 1; te += o.tdis / rf.tdis - 1;
+        }
+        const double n = double(ok.size());
+        e /= n; rate /= n; bulk /= n; tdis /= n; wall /= n; be /= n; te /= n;
+        std::string beds = std::to_string(ok.size());
+        if (ok.size() < row.runs.size()) beds += " of " + std::to_string(row.runs.size()) + " (others: " + row.runs.back().note + ")";
+        if (r.group == "bed") beds = "own fill";
+        md << "| " << r.name << " | " << beds << " | " << fmt(rate, 5) << " | " << pct(e) << " | "
+           << (ok.size() > 1 ? pct(emin) + " .. " + pct(emax) : std::string()) << " | " << pct(be) << " | " << pct(te) << " | "
+           << fmt(ov, 3) << " | " << fmt(wall) << " |\n";
+        csv << r.name << "," << r.group << ",1," << rate << "," << e << "," << bulk << "," << be << "," << tdis << "," << te << ","
+            << wall << "," << emin << "," << emax << "," << ok.size() << "," << ov << ",\n";
+        Outcome p;
+        p.ok = true;
+        p.rate = ref.rate * (1 + e);
+        p.wall = wall;
+        plot_rungs.push_back(r);
+        plot_out.push_back(p);
+    }
+    if (nok > 1) {
+        Outcome p;
+        p.ok = true;
+        p.rate = ref.rate * (1 + sd / mean);
+        p.wall = ref.wall;
+        plot_rungs.push_back({"scatter (1 sd)", "scatter", {}});
+        plot_out.push_back(p);
     }
     fs::create_directories(out);
     std::ofstream(out / "table.md") << md.str();
     std::ofstream(out / "ladder.csv") << csv.str();
-    std::ofstream(out / "error-vs-time.svg") << svg_plot(rungs, res, ref);
+    std::ofstream(out / "error-vs-time.svg") << svg_plot(plot_rungs, plot_out, ref);
     std::cout << md.str();
     std::fprintf(stderr, "study: wrote %s, %s and %s\n", (out / "table.md").c_str(), (out / "ladder.csv").c_str(),
                  (out / "error-vs-time.svg").c_str());

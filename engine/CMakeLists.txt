@@ -62,6 +62,7 @@ add_library(engine_io
   src/io/h5.cpp
   src/io/vtk.cpp
   src/io/analysis.cpp
+  src/io/beds.cpp
 )
 target_include_directories(engine_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(engine_io PUBLIC engine PRIVATE HDF5::HDF5 VTK::CommonCore VTK::CommonDataModel VTK::IOXML)

@@ -29,6 +29,10 @@ hopper_test(test_sweep)
 find_package(nlohmann_json 3 REQUIRED)
 target_link_libraries(test_sweep PRIVATE nlohmann_json::nlohmann_json)
 add_dependencies(test_sweep hopperdem)
+# Settled beds: --save-bed / --bed to the same bits, the bed cache and its bound, the study's shared beds.
+hopper_test(test_beds)
+target_link_libraries(test_beds PRIVATE nlohmann_json::nlohmann_json)
+add_dependencies(test_beds hopperdem)
 hopper_test(test_hopper)
 hopper_test(test_stability)
 # Output and restart: HDF5 run file and checkpoints, VTK read back with VTK's readers, analysis.

@@ -432,4 +432,35 @@ std::string HopperRun::load(const Archive& ar) {
     return "";
 }
 
+std::string HopperRun::load_bed(const Archive& ar) {
+    // This run's live parameters, before load() puts the bed's in their place.
+    const Model& m = sim_->model();
+    const double dt = m.dt;
+    const Vec3 g = m.gravity;
+    const Interaction pp = m.particle_particle, pw = m.particle_wall;
+    if (auto e = load(ar); !e.empty()) return e;
+    if (settled_time_ < 0) return "the checkpoint was written before its bed settled (it is no settled bed)";
+    if (phase_ == Phase::done || (opened_ && (sim_->time() != open_time_ || mass_out_ > 0 || count_out_ > 0 || closed_)))
+        return "the checkpoint's bed has discharged for " + std::to_string(sim_->time() - open_time_) +
+               " s (a settled bed is written before any particle leaves)";
+    // This scene's discharge settings decide when the outlet opens: at once (a bed written by a
+    // run that opened at once is left as it is: the same bits as that run), or later (the bed
+    // goes back to settled and closed).
+    const bool open_now = dis_.auto_open && sim_->time() >= settled_time_ + dis_.open_delay;
+    if (opened_ && !open_now) {
+        sim_->close_gate();
+        opened_ = false;
+        phase_ = Phase::filling;
+        series_.clear();
+        next_sample_ = 0;
+        last_discharge_time_ = 0;
+        open_time_ = 0;
+    }
+    sim_->set_dt(dt);
+    if (g != sim_->model().gravity) sim_->set_gravity(g);  // (resets the energy guard's reference)
+    sim_->set_interactions(pp, pw);
+    if (!opened_ && open_now) open_outlet();
+    return "";
+}
+
 }  // namespace hopper

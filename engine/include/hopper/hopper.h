@@ -152,6 +152,15 @@ public:
     /// Restores what save() wrote into a run built from the same scene. Returns "" or what did
     /// not match (a missing entry is named; the run is left as it was).
     std::string load(const Archive& ar) override;
+    /// Starts from a settled bed: a checkpoint written at the moment the bed settled (by
+    /// `hopperdem run --save-bed`, the bed cache or `hopperdem bench`), before any of it has left.
+    /// The bed's particles, contacts and springs and the fill's results are taken from it; this
+    /// run's own live parameters (dt, gravity, the contact coefficients) and materials replace the
+    /// bed's, and this scene's discharge settings decide when the outlet opens (at once with
+    /// auto_open and no open_delay, which continues the bed's run to the same bits). Returns ""
+    /// or why the checkpoint is no settled bed of this hopper (the run is then left unusable:
+    /// build it anew).
+    std::string load_bed(const Archive& ar);
 
 private:
     /// One step and the phase logic around it (advance_fill, settle, advance_discharge).
