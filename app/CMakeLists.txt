@@ -51,7 +51,7 @@ if(HOPPER_BUILD_GUI)
   # `hopperdem gui`: GLFW window, Dear ImGui (with its GLFW backend from libimgui.a), plots.
   add_library(gui STATIC gui/gui_app.cpp gui/controls_panel.cpp gui/plots_panel.cpp gui/status_panel.cpp
               gui/psd_histogram.cpp gui/ladder.cpp gui/recorder.cpp gui/plot.cpp gui/ui_layer.cpp)
-  target_link_libraries(gui PUBLIC gui_core render PkgConfig::GLFW PkgConfig::IMGUI CLI11::CLI11)
+  target_link_libraries(gui PUBLIC gui_core render engine_io PkgConfig::GLFW PkgConfig::IMGUI CLI11::CLI11)
   target_compile_definitions(gui PRIVATE HOPPER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
   target_link_libraries(hopperdem PRIVATE gui render)

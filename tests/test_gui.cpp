@@ -10,6 +10,10 @@
 
 #include <gtest/gtest.h>
 
+#include <mutex>
+
+#include <map>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -233,6 +237,72 @@ TEST(EngineThread, FillOpenCloseAndFinish) {
     EXPECT_EQ(runs[0].results.particles_lost, 0u);
     EXPECT_EQ(runs[0].label, "sigma/mu = 0.20");
     EXPECT_FALSE(runs[0].t.empty());
+}
+
+// The bed cache through the engine thread's hooks (the app gives it hopper::io::BedCache): the
+// first fill stores its settled bed once; a refill of the same scene loads it and is settled at
+// once with the same particles; a live change during a fill keeps that fill's bed out.
+TEST(EngineThread, RefillLoadsTheBedSettledBefore) {
+    struct Cache {
+        std::mutex m;
+        std::map<std::string, hopper::Archive> beds;
+        int stores = 0, finds = 0, hits = 0;
+    };
+    auto cache = std::make_shared<Cache>();
+    auto key = [](const std::vector<std::string>& sets, int threads) {
+        std::string k = std::to_string(threads);
+        for (const auto& s : sets) k += "|" + s;
+        return k;
+    };
+    EngineOptions o = small_options();
+    o.find_bed = [cache, key](const std::vector<std::string>& sets, int threads, hopper::Archive& bed) {
+        std::lock_guard lk(cache->m);
+        ++cache->finds;
+        auto it = cache->beds.find(key(sets, threads));
+        if (it == cache->beds.end()) return false;
+        ++cache->hits;
+        bed = it->second;
+        return true;
+    };
+    o.store_bed = [cache, key](const std::vector<std::string>& sets, int threads, hopper::Archive&& bed) {
+        std::lock_guard lk(cache->m);
+        ++cache->stores;
+        cache->beds[key(sets, threads)] = std::move(bed);
+    };
+    auto e = make_engine(o);
+    ASSERT_TRUE(e);
+    e->start();
+    ASSERT_TRUE(wait_for(*e, [](const EngineFrame& f) { return f.info.settled; }, 300));
+    e->frames().acquire();
+    const std::size_t n0 = e->frames().front().info.particles;
+    {
+        std::lock_guard lk(cache->m);
+        EXPECT_EQ(cache->stores, 1) << "the settled bed is stored once";
+        EXPECT_EQ(cache->hits, 0);
+    }
+    const auto r = e->post(Command::Kind::refill);
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= r; }));
+    e->frames().acquire();
+    const auto& f1 = e->frames().front();
+    EXPECT_TRUE(f1.info.settled) << "a refill to a bed settled before is settled at once";
+    EXPECT_EQ(f1.info.particles, n0);
+    EXPECT_NE(f1.info.message.find("bed cache"), std::string::npos) << f1.info.message;
+    {
+        std::lock_guard lk(cache->m);
+        EXPECT_EQ(cache->hits, 1);
+        EXPECT_EQ(cache->stores, 1) << "a bed from the cache is not stored again";
+    }
+    // Another PSD: a new fill, with a live change during it (friction): its bed is not stored.
+    e->post(Command::set("psd.sigma_over_mu", "0.25"));
+    const auto r2 = e->post(Command::Kind::refill);
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= r2; }));
+    const auto l = e->post(Command::set("contact.particle_particle.friction", "0.5"));
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= l && f.info.settled; }, 300));
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    e->stop();
+    std::lock_guard lk(cache->m);
+    EXPECT_EQ(cache->stores, 1) << "a fill with a live change is not the scene's bed";
+    EXPECT_EQ(cache->finds, 3);
 }
 
 TEST(Script, ParsesEveryWhenAndAction) {

@@ -136,6 +136,23 @@ bool EngineThread::refill() {
         return false;
     }
     setup_ = std::make_unique<hopper::RunSetup>(std::move(std::get<hopper::RunSetup>(made)));
+    // A bed of this scene and these overrides settled before: load it (the fill is skipped).
+    bool from_cache = false;
+    bed_stored_ = !opt_.store_bed || !setup_->hopper();
+    live_changed_ = false;
+    if (opt_.find_bed && setup_->hopper()) {
+        hopper::Archive bed;
+        if (opt_.find_bed(sets_, setup_->sim().threads(), bed)) {
+            const std::string err = setup_->hopper()->load_bed(bed);
+            if (err.empty()) {
+                from_cache = bed_stored_ = true;
+            } else {
+                note("the cached bed cannot be used (" + err + "): filling anew", true);
+                auto again = hopper::make_run(sc, opt_.threads);
+                setup_ = std::make_unique<hopper::RunSetup>(std::move(std::get<hopper::RunSetup>(again)));
+            }
+        }
+    }
     set_end_condition();
     if (field_ == ColourField::force) {
         setup_->sim().set_force_recording(true);
@@ -147,7 +164,11 @@ bool EngineThread::refill() {
     pending_.clear();
     {
         std::ostringstream o;
-        o << "refilled: " << fill_label() << ", " << setup_->sim().particles().size() << " particles placed, dt " << setup_->dt.dt << " s";
+        if (from_cache)
+            o << "refilled from the bed cache: " << fill_label() << ", " << setup_->sim().particles().size()
+              << " particles, settled before (hopperdem cache clear empties the cache), dt " << setup_->dt.dt << " s";
+        else
+            o << "refilled: " << fill_label() << ", " << setup_->sim().particles().size() << " particles placed, dt " << setup_->dt.dt << " s";
         note(o.str());
     }
     if (!setup_->dt.note.empty()) note(setup_->dt.note);
@@ -187,6 +208,7 @@ bool EngineThread::apply_param(const std::string& key, const std::string& value)
         s->set_interactions(next.model.particle_particle, next.model.particle_wall);
         s->set_gravity(next.model.gravity);
         reset_pacing();
+        live_changed_ = true;
     } else if (std::find(pending_.begin(), pending_.end(), key) == pending_.end()) {
         pending_.push_back(key);
         note(key + " = " + value + " takes effect at the next refill (R)");
@@ -388,6 +410,16 @@ void EngineThread::loop() {
         rate_steps_ += 1;
         total_step_s_ += t1 - t0;
         total_ps_ += double(n);
+        if (!bed_stored_ && hop && hop->bed_settled()) {
+            // The settled bed into the cache, once per fill (not after a live change: that bed
+            // is not what the scene and its overrides fill).
+            bed_stored_ = true;
+            if (!live_changed_) {
+                hopper::Archive bed;
+                setup_->run->save(bed);
+                opt_.store_bed(sets_, s->threads(), std::move(bed));
+            }
+        }
         if (st != hopper::StepStatus::ok) {
             failed_ = hopper::describe_stop(setup_->run->report());
             note("the run stopped at " + failed_, true);

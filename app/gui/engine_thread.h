@@ -8,6 +8,7 @@
 #include "gui/triple_buffer.h"
 #include "render/snapshot.h"
 
+#include "hopper/archive.h"
 #include "hopper/hopper.h"
 #include "hopper/scene.h"
 
@@ -159,6 +160,11 @@ struct EngineOptions {
     /// Scheduling niceness of the engine thread (Linux, per thread): > 0 lets the render
     /// thread have the cores first when the GL renderer itself runs on the CPU (llvmpipe).
     int nice = 0;
+    /// Settled beds (the bed cache, docs/output-format.md), given by the app: find_bed fills the
+    /// archive with the settled bed of the scene under these overrides and thread count and
+    /// returns true if it has one; store_bed keeps one. Empty: every refill fills anew.
+    std::function<bool(const std::vector<std::string>& sets, int threads, hopper::Archive& bed)> find_bed;
+    std::function<void(const std::vector<std::string>& sets, int threads, hopper::Archive&& bed)> store_bed;
 };
 
 class EngineThread {
@@ -226,6 +232,8 @@ private:
     ColourField field_ = ColourField::speed;
     int run_id_ = 0;
     bool recorded_done_ = false;
+    bool bed_stored_ = false;    ///< this fill's settled bed is in the cache (or came from it, or is not to be stored)
+    bool live_changed_ = false;  ///< a live change during this fill: its bed is not the scene's, so it is not stored
     std::string failed_;
     std::vector<std::string> pending_;
     std::string message_;

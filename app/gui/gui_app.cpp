@@ -8,6 +8,8 @@
 #include "render/overlay.h"
 #include "render/render_command.h"
 
+#include "hopper/io/beds.h"
+
 #include <CLI/CLI.hpp>
 #include <backends/imgui_impl_glfw.h>
 #define GLFW_INCLUDE_NONE
@@ -290,6 +292,24 @@ bool GuiApp::start_engine() {
     eo.field = field_;
     const bool software = renderer_name_.find("llvmpipe") != std::string::npos || renderer_name_.find("softpipe") != std::string::npos;
     eo.nice = software ? 10 : 0;
+    if (opt_.bed_cache) {
+        // The bed cache of hopperdem run --bed-cache and bench (docs/output-format.md): the key
+        // is the scene file's text, the overrides and the thread count.
+        auto cache = std::make_shared<hopper::io::BedCache>();
+        std::ostringstream text;
+        text << std::ifstream(opt_.scene).rdbuf();
+        const std::string scene_text = text.str(), stem = std::filesystem::path(opt_.scene).stem().string();
+        const std::string name = ui_scene_.name;
+        eo.find_bed = [cache, scene_text, stem](const std::vector<std::string>& sets, int threads, hopper::Archive& bed) {
+            std::string why;
+            return cache->find(stem, hopper::io::bed_key(scene_text, sets, threads), bed, why);
+        };
+        eo.store_bed = [cache, scene_text, stem, name](const std::vector<std::string>& sets, int threads, hopper::Archive&& bed) {
+            std::string err;
+            if (!cache->store(stem, hopper::io::bed_key(scene_text, sets, threads), name, std::move(bed), err))
+                std::fprintf(stderr, "gui: the settled bed could not be cached (%s)\n", err.c_str());
+        };
+    }
     auto made = EngineThread::create(eo);
     if (auto* e = std::get_if<std::string>(&made)) {
         std::cerr << "error: " << *e << "\n";
@@ -528,6 +548,7 @@ std::function<int()> add_gui_command(CLI::App& app) {
     cmd->add_option("--samples", opt->samples, "Multisampling of the scene, 1 to 16 (default 1: llvmpipe pays for each sample)");
     cmd->add_flag("--auto-open", opt->auto_open, "Open the outlet by itself once the bed has settled (default: wait for O)");
     cmd->add_flag("--paused", opt->paused, "Start paused");
+    cmd->add_flag("!--no-bed-cache", opt->bed_cache, "Refills fill anew even when the bed cache holds the bed (default: a bed settled before is loaded: hopperdem cache)");
     cmd->add_flag("--exact-depth", opt->exact_depth, "Exact sphere depth also on a software renderer (slower on llvmpipe)");
     cmd->add_option("--layout-out", opt->layout_out, "Write the panel rectangles and frame counts as JSON at exit (tests)");
     return [cmd, opt]() -> int {

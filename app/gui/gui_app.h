@@ -26,6 +26,7 @@ struct GuiOptions {
     bool auto_open = false;          ///< open the outlet by itself once settled
     bool paused = false;
     bool exact_depth = false;        ///< exact sphere depth even on llvmpipe
+    bool bed_cache = true;           ///< refills load a bed settled before from the bed cache (and store new ones)
     std::string layout_out;          ///< tests: write the panel rectangles (JSON) here at exit
 };
 
