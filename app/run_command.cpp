@@ -643,6 +643,23 @@ nlohmann::ordered_json RunCommand::summary(const Outcome& o) const {
     char h[32];
     std::snprintf(h, sizeof h, "%016llx", (unsigned long long)sim_.state_hash());
     j["state_hash"] = h;  // FNV-1a of x, v, w: a resumed run and an uninterrupted one agree (same threads)
+    if (const hopper::HopperRun* hop = run_.hopper()) {
+        // A hopper emptied to its last particle has no state left to hash (state_hash is then
+        // FNV-1a's offset basis, 14650fb0739d0383): the discharge series (time, mass, count,
+        // remaining, kinetic energy of every sample) carries the bits of the whole discharge.
+        std::uint64_t d = 1469598103934665603ull;
+        auto mix = [&](const void* p, std::size_t n) {
+            const auto* c = static_cast<const unsigned char*>(p);
+            for (std::size_t k = 0; k < n; ++k) { d ^= c[k]; d *= 1099511628211ull; }
+        };
+        for (const auto& s : hop->series()) {
+            const std::uint64_t cnt = s.count, rem = s.remaining;
+            mix(&s.t, sizeof s.t); mix(&s.mass, sizeof s.mass); mix(&cnt, sizeof cnt); mix(&rem, sizeof rem);
+            mix(&s.kinetic, sizeof s.kinetic);
+        }
+        std::snprintf(h, sizeof h, "%016llx", (unsigned long long)d);
+        j["discharge_hash"] = h;
+    }
     // The time of each stage of the step, by its name (simulation.h: StepProfile).
     for (const auto& [name, t] : sim_.profile().stages()) j["time_share"][std::string(name) + "_s"] = t;
     j["skin_m"] = sim_.skin();

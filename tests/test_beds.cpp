@@ -51,6 +51,8 @@ TEST(Beds, RunFromSavedBedGivesTheSameBits) {
         << out;
     const auto a = summary(d / "a"), b = summary(d / "b"), c = summary(d / "c");
     EXPECT_EQ(a.value("state_hash", "a"), b.value("state_hash", "b")) << "a run from the bed continues the filling run bit for bit";
+    EXPECT_EQ(a.value("discharge_hash", "a"), b.value("discharge_hash", "b"));
+    EXPECT_NE(a.value("discharge_hash", "a"), c.value("discharge_hash", "a"));
     EXPECT_EQ(b.value("bed_from", ""), (d / "bed.h5").string());
     EXPECT_EQ(a.value("particles_filled", 0), b.value("particles_filled", -1));
     EXPECT_EQ(a.value("particles_filled", 0), c.value("particles_filled", -1)) << "the same bed under another dt";
