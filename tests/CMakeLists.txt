@@ -33,6 +33,12 @@ add_dependencies(test_sweep hopperdem)
 hopper_test(test_beds)
 target_link_libraries(test_beds PRIVATE nlohmann_json::nlohmann_json)
 add_dependencies(test_beds hopperdem)
+# The fuzzer: mutated scenes, --set values, study files and checkpoints (issue 19).
+hopper_test(test_fuzz)
+find_package(tomlplusplus REQUIRED)
+target_sources(test_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/app/sweep_study.cpp)
+target_include_directories(test_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/app)
+target_link_libraries(test_fuzz PRIVATE engine_io tomlplusplus::tomlplusplus)
 hopper_test(test_hopper)
 hopper_test(test_stability)
 # Output and restart: HDF5 run file and checkpoints, VTK read back with VTK's readers, analysis.

@@ -9,8 +9,11 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <random>
 #include <sstream>
 #include <thread>
+
+#include <unistd.h>
 
 namespace hopper {
 
@@ -405,7 +408,41 @@ std::optional<SceneError> check_time_step(const Scene& scene, const std::vector<
     return std::nullopt;
 }
 
+namespace {
+
+/// A fill the machine cannot hold is refused before any particle is placed: the count it asks for
+/// (fill.count, or the bed's volume at fill.packing_guess over the PSD's mean particle volume,
+/// from 4,096 draws) at about 1 KiB a particle (docs/performance.md), against three quarters
+/// of the physical memory.
+std::optional<SceneError> check_fill_memory(const Scene& scene) {
+    double n = scene.fill.count;
+    if (scene.fill.bed_height > 0) {
+        std::mt19937_64 rng(1);
+        const std::vector<double> d = sample_psd(scene.psd, 4096, rng);
+        double v = 0;
+        for (double x : d) v += sphere_volume(x);
+        v /= double(std::max<std::size_t>(1, d.size()));
+        const double r = 0.5 * scene.hopper.cylinder_diameter;
+        n = v > 0 ? scene.fill.packing_guess * kPi * r * r * scene.fill.bed_height / v : 0;
+    }
+    const double pages = double(sysconf(_SC_PHYS_PAGES)), page = double(sysconf(_SC_PAGE_SIZE));
+    const double ram = pages > 0 && page > 0 ? pages * page : 0;
+    const double need = n * 1024.0;
+    if (!(ram > 0) || need <= 0.75 * ram) return std::nullopt;
+    char b[512];
+    std::snprintf(b, sizeof b,
+                  "the fill asks for about %.3g particles (%s), about %.1f GiB at about 1 KiB each, more than three quarters of "
+                  "this machine's %.1f GiB. Fix: a lower fill.bed_height or fill.count, or a larger psd.mean_diameter",
+                  n, scene.fill.bed_height > 0 ? "fill.bed_height over the PSD's mean particle volume" : "fill.count",
+                  need / 1073741824.0, ram / 1073741824.0);
+    return SceneError{b};
+}
+
+}  // namespace
+
 std::variant<RunSetup, SceneError> make_run(const Scene& scene, int threads) {
+    if (scene.has_hopper)
+        if (auto e = check_fill_memory(scene)) return *e;
     Model model;
     Particles particles;
     if (auto e = build_model(scene, model, particles)) return *e;

@@ -173,6 +173,15 @@ std::vector<SnapshotInfo> read_index(hid_t file) {
 
 // ---- checkpoints ----------------------------------------------------------------------------
 
+namespace {
+unsigned long long bytes_hash(const void* data, std::size_t n) {
+    std::uint64_t h = 1469598103934665603ull;
+    const auto* c = static_cast<const unsigned char*>(data);
+    for (std::size_t k = 0; k < n; ++k) { h ^= c[k]; h *= 1099511628211ull; }
+    return h;
+}
+}  // namespace
+
 bool write_checkpoint(const Archive& ar, const fs::path& path, std::string& err) {
     quiet();
     const fs::path tmp = path.string() + ".tmp";
@@ -190,6 +199,8 @@ bool write_checkpoint(const Archive& ar, const fs::path& path, std::string& err)
             H d(H5Dopen2(f, name.c_str(), H5P_DEFAULT), H5Dclose);
             attr_num<int>(d, "archive_type", int(e.type), H5T_NATIVE_INT);
             attr_num<unsigned long long>(d, "rows", e.rows, H5T_NATIVE_ULLONG);
+            // The entry's bytes' FNV-1a: a flipped bit is refused on reading, never resumed.
+            attr_num<unsigned long long>(d, "fnv1a", bytes_hash(e.bytes.data(), e.bytes.size()), H5T_NATIVE_ULLONG);
         }
         // "complete" last: a file without it was cut short (never renamed into place anyway).
         attr_num<int>(f, "complete", 1, H5T_NATIVE_INT);
@@ -207,9 +218,20 @@ namespace {
 struct VisitCtx {
     Archive* ar;
     std::string err;
+    std::uintmax_t file_bytes = 0;  ///< the entries are stored whole (no compression): none is larger
 };
+herr_t visit_entry_unguarded(hid_t obj, const char* name, const H5O_info_t* info, VisitCtx* ctx);
+// HDF5 calls this from C: nothing may be thrown through it (a damaged file's sizes, say).
 herr_t visit_entry(hid_t obj, const char* name, const H5O_info_t* info, void* data) {
     auto* ctx = static_cast<VisitCtx*>(data);
+    try {
+        return visit_entry_unguarded(obj, name, info, ctx);
+    } catch (const std::exception& e) {
+        ctx->err = std::string("cannot read entry ") + name + " (" + e.what() + ")";
+        return -1;
+    }
+}
+herr_t visit_entry_unguarded(hid_t obj, const char* name, const H5O_info_t* info, VisitCtx* ctx) {
     if (info->type != H5O_TYPE_DATASET) return 0;
     H d(H5Dopen2(obj, name, H5P_DEFAULT), H5Dclose);
     int type = -1;
@@ -225,10 +247,22 @@ herr_t visit_entry(hid_t obj, const char* name, const H5O_info_t* info, void* da
     const int rank = H5Sget_simple_extent_ndims(space);
     H5Sget_simple_extent_dims(space, dims, nullptr);
     const std::size_t rows = dims[0], cols = rank == 2 ? dims[1] : 1;
+    if (rank < 1 || rank > 2 || (cols && rows > ctx->file_bytes / cols / Archive::type_size(t))) {
+        ctx->err = std::string("entry ") + name + " claims more data than the file holds (the file is damaged)";
+        return -1;
+    }
     std::vector<unsigned char> bytes(rows * cols * Archive::type_size(t));
     if (!bytes.empty() && H5Dread(d, mem_type(t), H5S_ALL, H5S_ALL, H5P_DEFAULT, bytes.data()) < 0) {
         ctx->err = std::string("cannot read entry ") + name;
         return -1;
+    }
+    if (H5Aexists(d, "fnv1a") > 0) {  // (checkpoints written before session 8 have none)
+        unsigned long long want = 0;
+        H a(H5Aopen(d, "fnv1a", H5P_DEFAULT), H5Aclose);
+        if (H5Aread(a, H5T_NATIVE_ULLONG, &want) < 0 || want != bytes_hash(bytes.data(), bytes.size())) {
+            ctx->err = std::string("entry ") + name + " is corrupted (its checksum differs)";
+            return -1;
+        }
     }
     ctx->ar->put_raw(name, t, rows, cols, bytes.data());
     return 0;
@@ -247,7 +281,8 @@ bool read_checkpoint(const fs::path& path, Archive& ar, std::string& err) {
         return false;
     }
     if (!read_attr_double(f, "complete", complete) || complete != 1) { err = path.string() + " is incomplete"; return false; }
-    VisitCtx ctx{&ar, {}};
+    std::error_code ec;
+    VisitCtx ctx{&ar, {}, fs::file_size(path, ec)};
     if (H5Ovisit(f, H5_INDEX_NAME, H5_ITER_INC, visit_entry, &ctx) < 0) {
         err = path.string() + ": " + (ctx.err.empty() ? "cannot read" : ctx.err);
         return false;
