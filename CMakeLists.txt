@@ -30,6 +30,13 @@ option(HOPPER_NATIVE "Optimise for this machine's CPU (-march=native)" OFF)
 set(HOPPER_SANITIZE "" CACHE STRING "Sanitizers: '', 'address;undefined' or 'thread'")
 
 add_compile_options(-Wall -Wextra -Wpedantic)
+# CI's warnings lane (.ci/run): every warning an error but two false positives of GCC 12 that
+# come from system headers after inlining: -Wmaybe-uninitialized on avx512fintrin.h's
+# _mm512_undefined_* (the SIMD stages) and -Wrestrict on std::string's memcpy (GCC bug 105329).
+option(HOPPER_WERROR "Treat warnings as errors (CI's warnings lane)" OFF)
+if(HOPPER_WERROR)
+  add_compile_options(-Werror -Wno-error=maybe-uninitialized -Wno-error=restrict)
+endif()
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   add_compile_options(-O3)
 endif()

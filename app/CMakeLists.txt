@@ -36,7 +36,7 @@ if(HOPPER_BUILD_GUI)
   list(REMOVE_ITEM HOPPER_RENDER_SOURCES ${HOPPER_RENDER_DATA_SOURCES})
   add_library(render STATIC ${HOPPER_RENDER_SOURCES})
   target_include_directories(render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(render PUBLIC render_data engine_scene CLI11::CLI11 PkgConfig::OSMESA PkgConfig::IMGUI PkgConfig::GLFW PNG::PNG Threads::Threads)
+  target_link_libraries(render PUBLIC render_data engine_scene engine_io CLI11::CLI11 PkgConfig::OSMESA PkgConfig::IMGUI PkgConfig::GLFW PNG::PNG Threads::Threads)
   target_compile_definitions(render PRIVATE HOPPER_SHADER_DIR="${PROJECT_SOURCE_DIR}/shaders")
 
   # The GUI's engine thread, command queue, snapshot exchange and scripts: no GL either.

@@ -17,6 +17,9 @@
 
 #include "subprocess.h"
 
+#include "hopper/archive.h"
+#include "hopper/io/h5.h"
+
 #include <gtest/gtest.h>
 
 #include <csignal>
@@ -365,6 +368,50 @@ TEST(Render, HeadlessFramesMovieAndStill) {
     ASSERT_TRUE(png_size(still.string(), w, h));
     EXPECT_EQ(w, 200);
     EXPECT_EQ(h, 150);
+}
+
+// From part way through a run (docs/rendering.md): the settled bed a run wrote, drawn as a
+// still a little later and as frames after it; a still before the checkpoint's time is refused.
+TEST(Render, FromACheckpointPartWay) {
+    const auto out = fs::temp_directory_path() / "hopperdem_render_from";
+    fs::remove_all(out);
+    fs::create_directories(out);
+    const std::string scene = std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/ci-small.toml";
+    const std::string sets = " --set fill.bed_height=0 --set fill.count=300 --threads 1";
+    std::string msg;
+    ASSERT_EQ(run("run " + scene + sets + " --quiet --out " + (out / "run").string() + " --save-bed " + (out / "bed.h5").string() +
+                      " --set discharge.max_time=0.01 --set output.snapshots=false",
+                  &msg),
+              0)
+        << msg;
+    hopper::Archive ar;
+    std::string err;
+    ASSERT_TRUE(hopper::io::read_checkpoint(out / "bed.h5", ar, err)) << err;
+    double t0 = 0;
+    ASSERT_TRUE(ar.get_scalar("sim/time", t0));
+    char at[32];
+    std::snprintf(at, sizeof at, "%.6f", t0 + 0.01);
+    ASSERT_EQ(run("render " + scene + sets + " --from " + (out / "bed.h5").string() + " --at " + at + " --out " +
+                      (out / "still.png").string() + " --size 200x150 --quiet",
+                  &msg),
+              0)
+        << msg;
+    int w = 0, h = 0;
+    ASSERT_TRUE(png_size((out / "still.png").string(), w, h));
+    EXPECT_EQ(w, 200);
+    // Frames every 0.01 s for 0.03 s after the bed: the first due after its time, three of them.
+    ASSERT_EQ(run("render " + scene + sets + " --from " + (out / "bed.h5").string() + " --every 0.01 --duration 0.03 --out " +
+                      (out / "frames").string() + " --size 200x150 --quiet",
+                  &msg),
+              0)
+        << msg;
+    int n = 0;
+    for (const auto& e : fs::directory_iterator(out / "frames")) n += e.path().extension() == ".png";
+    EXPECT_GE(n, 3);
+    EXPECT_LE(n, 4);
+    EXPECT_EQ(run("render " + scene + sets + " --from " + (out / "bed.h5").string() + " --at 0.001 --out " + (out / "early.png").string(), &msg), 2);
+    EXPECT_NE(msg.find("the checkpoint is at t ="), std::string::npos) << msg;
+    EXPECT_FALSE(fs::exists(out / "early.png"));
 }
 
 TEST(Render, BadInputExitsTwoWithOneLine) {

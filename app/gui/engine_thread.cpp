@@ -176,6 +176,8 @@ bool EngineThread::refill() {
     rate_wall0_ = now_s();
     rate_sim0_ = 0;
     rate_step_time_ = rate_particle_steps_ = rate_steps_ = 0;
+    rate_progress0_ = 0;
+    eta_s_ = -1;
     return true;
 }
 
@@ -311,6 +313,8 @@ void EngineThread::publish(bool force) {
     in.speed = speed_;
     in.realtime_factor = realtime_factor_;
     in.ns_per_particle_step = ns_per_ps_;
+    in.progress = setup_ ? setup_->run->progress() : 0.0;
+    in.eta_s = eta_s_;
     in.steps_per_second = steps_per_s_;
     in.total_step_seconds = total_step_s_;
     in.total_particle_steps = total_ps_;
@@ -431,6 +435,10 @@ void EngineThread::loop() {
         if (t1 - rate_wall0_ >= 0.5) {
             const double dw = t1 - rate_wall0_;
             realtime_factor_ = (s->time() - rate_sim0_) / dw;
+            // The discharge's ETA: what is left of the bed at the pace of this window.
+            const double p = setup_->run->progress();
+            eta_s_ = hop && hop->outlet_open() && p > rate_progress0_ ? (1 - p) * dw / (p - rate_progress0_) : -1;
+            rate_progress0_ = p;
             ns_per_ps_ = rate_particle_steps_ > 0 ? 1e9 * rate_step_time_ / rate_particle_steps_ : 0.0;
             steps_per_s_ = rate_steps_ / dw;
             rate_wall0_ = t1;

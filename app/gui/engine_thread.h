@@ -111,6 +111,8 @@ struct EngineInfo {
     double speed = 1;                   ///< requested real-time factor; 0: as fast as possible
     double realtime_factor = 0;         ///< measured simulated s per wall s (last second)
     double ns_per_particle_step = 0;    ///< measured (last second)
+    double progress = 0;                ///< the share of the filled bed that has left (hopper runs)
+    double eta_s = -1;                  ///< wall time to the end of the discharge at the last half second's pace; < 0: unknown
     double steps_per_second = 0;
     double total_step_seconds = 0;      ///< wall time inside steps since the start (unit: s)
     double total_particle_steps = 0;    ///< particles x steps since the start
@@ -247,6 +249,7 @@ private:
     // Rates over a sliding second.
     double rate_wall0_ = 0, rate_sim0_ = 0, rate_step_time_ = 0, rate_particle_steps_ = 0, rate_steps_ = 0;
     double realtime_factor_ = 0, ns_per_ps_ = 0, steps_per_s_ = 0;
+    double rate_progress0_ = 0, eta_s_ = -1;  ///< the discharge's ETA from the share that left in the last window
     double total_step_s_ = 0, total_ps_ = 0;
 
     mutable std::mutex log_m_;

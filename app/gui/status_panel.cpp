@@ -18,8 +18,17 @@ void GuiApp::status_bar(const EngineFrame& fr, int W, int H) {
     char speed[48];
     if (in.speed > 0) std::snprintf(speed, sizeof speed, "target %.3gx", in.speed);
     else std::snprintf(speed, sizeof speed, "as fast as possible");
-    ImGui::Text("t = %.4f s  |  %s particles  |  %.4g sim s per wall s (%s)  |  %.0f ns per particle-step, %d threads  |  %.0f fps  |  %s",
-                sn.time, thousands(in.particles).c_str(), in.realtime_factor, speed, in.ns_per_particle_step, in.threads, fps_,
+    // What limits the pace: the engine when it falls short of the target (or runs flat out),
+    // else the target itself.
+    const bool engine_bound = in.running && (in.speed <= 0 || in.realtime_factor < 0.95 * in.speed);
+    char eta[64] = "";
+    if (in.eta_s >= 0) {
+        const int s = int(in.eta_s + 0.5);
+        std::snprintf(eta, sizeof eta, "  |  %.0f %% out, ETA %d:%02d", 100 * in.progress, s / 60, s % 60);
+    }
+    ImGui::Text("t = %.4f s  |  %s particles  |  %.4g sim s per wall s (%s, %s)  |  %.0f ns per particle-step, %d threads  |  %.0f fps%s  |  %s",
+                sn.time, thousands(in.particles).c_str(), in.realtime_factor, speed,
+                in.running ? (engine_bound ? "engine-bound" : "paced") : "idle", in.ns_per_particle_step, in.threads, fps_, eta,
                 in.state.c_str());
     if (!message_.empty()) {
         ImGui::SameLine();

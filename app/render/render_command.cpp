@@ -1,5 +1,7 @@
 #include "render/render_command.h"
 
+#include "hopper/io/h5.h"
+
 #include "../progress.h"
 #include "render/frame.h"
 #include "render/image_io.h"
@@ -200,6 +202,21 @@ int render_scene(const RenderOptions& opt) {
     hopper::Run& run = *setup.run;
     const hopper::TimeStepInfo& dtinfo = setup.dt;
     hopper::Simulation* sim = &run.sim();
+    if (!opt.from.empty()) {
+        // A run's state part way (its checkpoint.h5, or a settled bed): drawn from there on, so
+        // that a frame of a long discharge needs no rerun of what came before.
+        hopper::Archive ar;
+        std::string err;
+        if (!hopper::io::read_checkpoint(opt.from, ar, err)) return bad("--from " + opt.from + ": " + err);
+        if (const std::string e = run.load(ar); !e.empty())
+            return bad("--from " + opt.from + ": the checkpoint does not fit the scene (" + e + "). Fix: the scene and --set it was written with");
+        if (still && opt.at < sim->time()) {
+            char b[160];
+            std::snprintf(b, sizeof b, "--at %g: the checkpoint is at t = %g s; a still from it is at that time or later", opt.at, sim->time());
+            return bad(b);
+        }
+    }
+    if (opt.duration < 0) return bad("--duration " + std::to_string(opt.duration) + ": must be > 0 (simulated seconds), or 0 for the scene's end");
     if (*field == ColourField::force) {
         sim->set_force_recording(true);  // Particles::force_sum exists only while recording
         sim->refresh_forces();
@@ -221,6 +238,7 @@ int render_scene(const RenderOptions& opt) {
 
     const double dt = sim->model().dt;
     if (still) run.set_end_time(opt.at);  // else the scene's end condition (make_run)
+    else if (opt.duration > 0) run.set_end_time(sim->time() + opt.duration);
 
     FrameSettings settings;
     settings.view = *view;
@@ -264,9 +282,10 @@ int render_scene(const RenderOptions& opt) {
     const auto t_start = Clock::now();
     double t_sim = 0, t_snap = 0;
     std::size_t sent = 0;
-    std::uint64_t next_frame = 0;  // index of the next frame: due at next_frame * every
+    // Index of the next frame, due at next_frame * every (from a checkpoint: the first after its time).
+    std::uint64_t next_frame = opt.from.empty() ? 0 : std::uint64_t(std::ceil(sim->time() / every - 1e-9));
     hopper::StepStatus status = hopper::StepStatus::ok;
-    bool reached = !still || opt.at <= 0.5 * dt;
+    bool reached = !still || opt.at <= sim->time() + 0.5 * dt;
     bool ok = true;
     if (!still) {
         const auto t0 = Clock::now();
@@ -356,6 +375,8 @@ std::function<int()> add_render_commands(CLI::App& app) {
     cmd->add_option("--threads", opt->threads, "Engine threads (default: the scene's simulation.threads, 0 = all hardware threads)");
     cmd->add_option("--range", opt->range, "Fixed colour range lo,hi in the field's unit (default: automatic, robust percentiles of each frame)");
     auto* at = cmd->add_option("--at", opt->at, "Write one still at this simulated time (--out is then the .png file)");
+    cmd->add_option("--from", opt->from, "Start from this checkpoint (a run's checkpoint.h5 or a settled bed) of the same scene and --set: a still or frames part way through a long run");
+    cmd->add_option("--duration", opt->duration, "Frames for this many simulated seconds from the start (default: to the scene's end)");
     cmd->add_option("--cut", opt->cut, "Cut-away plane through the axis: auto (on for side and iso), on, off");
     cmd->add_option("--samples", opt->samples, "Multisampling for smooth edges, 1 to 16 (default 4; 1: off)");
     cmd->add_flag("--no-overlay", opt->no_overlay, "No text, plot or colour bar");

@@ -34,6 +34,8 @@ struct RenderOptions {
     int threads = -1;                ///< -1: the scene's
     std::string range;               ///< "lo,hi"; empty: automatic
     double at = -1;                  ///< a still at this simulated time; < 0: frames
+    std::string from;                ///< start from this checkpoint (a run's checkpoint.h5, a settled bed)
+    double duration = 0;             ///< frames for this many simulated seconds (0: to the scene's end)
     std::string cut = "auto";        ///< auto, on, off
     int samples = 4;                 ///< multisampling (1: off)
     bool no_overlay = false;
