@@ -89,7 +89,8 @@ TEST(Cli, UnknownCommandExitsTwoAndNamesTheNearest) {
 }
 
 namespace {
-// tests/scenes/thin-periodic.toml: the scene (a periodic axis of 4 diameters) that throws at run time.
+// tests/scenes/thin-periodic.toml: the scene (a periodic axis of 4 diameters); a fault
+// injected below the step (HOPPER_FAULT_STEP) makes it throw at run time.
 const std::string kThinPeriodic = std::string(HOPPER_SOURCE_DIR) + "/tests/scenes/thin-periodic.toml";
 
 std::string slurp(const fs::path& p) {
@@ -107,9 +108,12 @@ TEST(Cli, ExceptionBelowTheStepExitsOneWithTheFailureState) {
     const auto dir = fs::temp_directory_path() / "hopperdem_cli_thin";
     fs::remove_all(dir);
     std::string msg;
-    ASSERT_EQ(run("run " + kThinPeriodic + " --out " + (dir / "out").string() + " --quiet", &msg), 1) << msg;
-    EXPECT_NE(msg.find("the run stopped at step"), std::string::npos) << msg;
-    EXPECT_NE(msg.find("periodic length along axis y"), std::string::npos) << msg;
+    ASSERT_EQ(hoptest::run_hopperdem("run " + kThinPeriodic + " --out " + (dir / "out").string() + " --quiet", &msg,
+                                     "HOPPER_FAULT_STEP=2000"),
+              1)
+        << msg;
+    EXPECT_NE(msg.find("the run stopped at step 2000"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("HOPPER_FAULT_STEP"), std::string::npos) << msg;
     EXPECT_EQ(msg.find("terminate"), std::string::npos) << msg;
     const std::string summary = slurp(dir / "out" / "summary.json");
     EXPECT_NE(summary.find("\"status\": \"failed\""), std::string::npos) << summary;

@@ -271,6 +271,7 @@ bool GuiApp::open_window(int W, int H) {
     }
     glfwSwapInterval(0);  // the frame cap paces the loop, not the display
     if (const auto* r = reinterpret_cast<const char*>(gl::GetString(GL_RENDERER))) renderer_name_ = r;
+    software_renderer_ = renderer_name_.find("llvmpipe") != std::string::npos || renderer_name_.find("softpipe") != std::string::npos;
     return true;
 }
 
@@ -468,7 +469,13 @@ void GuiApp::loop() {
         if (ui_now) last_ui_ = tu;
         if (ui_frames_ > 0) --ui_frames_;
         present(fr, sz.width, sz.height, ui_now);
-        next_frame = std::max(next_frame + frame_interval, glfwGetTime() - frame_interval);
+        // A software renderer draws on the engine's cores: while the engine falls short of its
+        // target (or runs flat out) the frames are held to 15 per second, so that the cores go
+        // to the engine (the status line says "engine-bound"; docs/gui.md).
+        const EngineInfo& in = fr.info;
+        const bool behind = in.running && (in.speed <= 0 || in.realtime_factor < 0.95 * in.speed);
+        const double interval = software_renderer_ && behind && !recorder_.recording() ? std::max(frame_interval, 1.0 / 15) : frame_interval;
+        next_frame = std::max(next_frame + interval, glfwGetTime() - interval);
     }
 }
 

@@ -145,6 +145,7 @@ private:
     double fps_t0_ = 0, start_wall_ = 0, fps_mean_ = 0, engine_ns_ = 0;
     std::size_t fps_frames_ = 0;
     std::string renderer_name_;
+    bool software_renderer_ = false;  ///< llvmpipe or softpipe: frames compete with the engine for the cores
     PsdHistogram psd_;  ///< of the particles present (recomputed when the snapshot changes)
     std::vector<LadderRow> ladder_ = load_ladder();
 };

@@ -73,13 +73,16 @@ Grid make_grid(const Particles& p, const Domain& dom, const std::vector<double>&
         if (dom.periodic[a]) {
             g.n[a] = std::max(1, int(std::floor(L[a] / c)));
             g.cell[a] = L[a] / g.n[a];
+            // A short axis (fewer cells than the search stencil spans): the stencil visits a cell
+            // at two images, and the distance test keeps the one in reach; that one is unique
+            // while the length is at least two extended diameters, 4 emax (Simulation caps the
+            // skin shares so that it is, and make_run refuses a length below the floor).
             const int kmax = int(std::ceil(2 * emax / g.cell[a]));
-            if (g.n[a] < 2 * kmax + 1)
+            if (g.n[a] < 2 * kmax + 1 && (L[a] < 4 * emax || g.n[a] < kmax + 1))
                 throw std::runtime_error(
-                    "periodic length along axis " + std::string(1, "xyz"[a]) + " (" +
-                    std::to_string(L[a]) + " m) is too short for the largest particle: it must exceed " +
-                    std::to_string((2 * kmax + 1) * g.cell[a]) +
-                    " m (two particle diameters plus the skin, on each side); enlarge domain.lo/domain.hi");
+                    "periodic length along axis " + std::string(1, "xyz"[a]) + " (" + std::to_string(L[a]) +
+                    " m) is too short for the largest particle with its skin: it must be at least " +
+                    std::to_string(4 * emax) + " m (two diameters plus the skin); enlarge domain.lo/domain.hi");
         } else {
             g.cell[a] = c;
             g.n[a] = int(std::floor(ext[a] / c)) + 1;

@@ -2,9 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <exception>
 #include <new>
 #include <sstream>
+#include <stdexcept>
+#include <string>
 
 namespace hopper {
 
@@ -31,6 +34,11 @@ std::string describe_stop(const StepReport& r) {
     return o.str();
 }
 
+long long Run::fault_step_from_env() {
+    const char* s = std::getenv("HOPPER_FAULT_STEP");
+    return s && *s ? std::atoll(s) : -1LL;
+}
+
 StepStatus Run::advance() {
     if (failure_.status != StepStatus::ok) return failure_.status;
     // The one place where what is thrown below a step becomes an outcome: the run stops as a
@@ -45,6 +53,8 @@ StepStatus Run::advance() {
         return failure_.status;
     };
     try {
+        if (fault_step_ >= 0 && sim().steps() >= std::uint64_t(fault_step_))
+            throw std::runtime_error("a fault injected at step " + std::to_string(sim().steps()) + " (HOPPER_FAULT_STEP)");
         return step_once();
     } catch (const std::bad_alloc&) {
         return fail("out of memory", "run fewer particles, or on a machine with more memory");

@@ -438,6 +438,31 @@ std::optional<SceneError> check_fill_memory(const Scene& scene) {
     return SceneError{b};
 }
 
+/// The periodic length a scene needs, known at load: along each periodic axis at least
+/// 4 (r_max + s_min), two of the largest diameters and the least skin share (skin/20 with the
+/// adaptive skin, whose shares the rebuild caps along a short axis; skin/2 with a fixed one).
+/// Above it the run never needs more, however fast its particles move.
+std::optional<SceneError> check_periodic_length(const Model& model, double skin, double r_max) {
+    const Domain& dom = model.domain;
+    if (!dom.any_periodic()) return std::nullopt;
+    const bool adaptive = model.skin_steps > 0;
+    const double s_min = (adaptive ? 0.05 : 0.5) * skin;
+    const double need = (r_max + s_min) / 0.2499999;
+    for (int a = 0; a < 3; ++a) {
+        const double L = dom.hi[a] - dom.lo[a];
+        if (!dom.periodic[a] || L >= need) continue;
+        char b[512];
+        std::snprintf(b, sizeof b,
+                      "domain: the periodic length along %c (%.6g m, domain.lo to domain.hi) is below the %.6g m the largest "
+                      "particle (diameter %.6g m) needs: two diameters plus %s of %.3g m. Fix: a longer periodic axis, or "
+                      "smaller particles%s",
+                      "xyz"[a], L, need, 2 * r_max, adaptive ? "the least skin share (skin/20)" : "the skin", 4 * s_min,
+                      adaptive ? "" : ", or the adaptive skin (simulation.skin_steps > 0)");
+        return SceneError{b};
+    }
+    return std::nullopt;
+}
+
 }  // namespace
 
 std::variant<RunSetup, SceneError> make_run(const Scene& scene, int threads) {
@@ -454,10 +479,16 @@ std::variant<RunSetup, SceneError> make_run(const Scene& scene, int threads) {
             auto hop = std::make_unique<HopperRun>(model, scene.hopper, scene.psd, scene.fill, scene.discharge,
                                                    std::uint64_t(scene.seed));
             if (auto e = check_time_step(scene, model.materials, hop->sim().particles(), run.dt)) return *e;
+            if (auto e = check_periodic_length(hop->sim().model(), hop->sim().skin(), 0.5 * scene.psd.upper())) return *e;
             hop->sim().set_dt(run.dt.dt);
             run.run = std::move(hop);
         } else {
             check_time_step(scene, model.materials, particles, run.dt);
+            // Before the simulation is built (its first list build needs the length): the skin as
+            // Simulation::default_skin() sets it.
+            double r_max = 0;
+            for (double r : particles.radius) r_max = std::max(r_max, r);
+            if (auto e = check_periodic_length(model, Simulation::default_skin(model, particles), r_max)) return *e;
             auto sim = std::make_unique<Simulation>(std::move(model), std::move(particles));
             if (auto e = check_initial_overlap(scene, *sim)) return *e;
             run.run = std::make_unique<PlainRun>(std::move(sim));

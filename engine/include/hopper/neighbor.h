@@ -12,7 +12,9 @@
 #include "hopper/thread_pool.h"
 #include "hopper/walls.h"
 
+#include <algorithm>
 #include <array>
+#include <limits>
 #include <vector>
 
 namespace hopper {
@@ -25,6 +27,13 @@ struct Domain {
     std::array<bool, 3> periodic{false, false, false};
     bool any_periodic() const { return periodic[0] || periodic[1] || periodic[2]; }
     Vec3 length() const { return hi - lo; }
+    /// The shortest periodic length (infinity without a periodic axis) (unit: m).
+    double min_periodic_length() const {
+        double l = std::numeric_limits<double>::infinity();
+        for (int a = 0; a < 3; ++a)
+            if (periodic[a]) l = std::min(l, hi[a] - lo[a]);
+        return l;
+    }
 };
 
 /// Half neighbour list in CSR form: row i (owner) holds partners j.

@@ -73,6 +73,11 @@ protected:
 
 private:
     StepReport failure_;
+    /// Fault injection for the tests of advance()'s catch (docs/reliability.md): with
+    /// HOPPER_FAULT_STEP=N in the environment when the run is built, the step throws once the
+    /// simulation has made N steps. -1: none.
+    long long fault_step_ = fault_step_from_env();
+    static long long fault_step_from_env();
     double end_time_ = std::numeric_limits<double>::infinity();
     std::uint64_t end_step_ = std::numeric_limits<std::uint64_t>::max();
 };

@@ -117,6 +117,9 @@ public:
     const WallList& wall_list() const { return wlist_; }
     const StepProfile& profile() const { return prof_; }
     double skin() const { return skin_; }
+    /// The skin a simulation of these particles starts with: model.skin, else 0.4 (adaptive) or
+    /// 0.1 (fixed) of the mean diameter (unit: m).
+    static double default_skin(const Model& model, const Particles& p);
     /// Each particle's share of the skin at the last build (unit: m); empty with a fixed skin
     /// (then skin/2 for all).
     const std::vector<double>& skin_shares() const { return share_; }

@@ -37,9 +37,21 @@ void Simulation::list_rebuild(const std::vector<std::int64_t>& new_to_old) {
         // present speed, between skin/20 and skin/2.
         share_.resize(N);
         const double span = model_.skin_steps * model_.dt, lo = 0.05 * skin_, hi = 0.5 * skin_;
-        for_rows(N, [&](std::size_t b, std::size_t e, int) {
-            for (std::size_t i = b; i < e; ++i) share_[i] = std::clamp(span * p_.v[i].norm(), lo, hi);
-        });
+        // A short periodic axis (a thin slab): each particle's extended radius stays within a
+        // quarter of the shortest periodic length, so that a pair is in reach through one
+        // image only (neighbor.cpp); make_run refuses a length below 4 (r_max + skin/20).
+        const double quarter = 0.2499999 * dom.min_periodic_length();
+        const double rmax = N ? *std::max_element(p_.radius.begin(), p_.radius.end()) : 0.0;
+        if (rmax + hi > quarter) {
+            for_rows(N, [&](std::size_t b, std::size_t e, int) {
+                for (std::size_t i = b; i < e; ++i)
+                    share_[i] = std::clamp(span * p_.v[i].norm(), lo, std::max(lo, std::min(hi, quarter - p_.radius[i])));
+            });
+        } else {
+            for_rows(N, [&](std::size_t b, std::size_t e, int) {
+                for (std::size_t i = b; i < e; ++i) share_[i] = std::clamp(span * p_.v[i].norm(), lo, hi);
+            });
+        }
         share = share_.data();
     } else {
         share_.clear();

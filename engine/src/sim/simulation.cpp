@@ -23,12 +23,14 @@ Simulation::Simulation(Model model, Particles particles)
 
 Simulation::~Simulation() = default;
 
-double Simulation::default_skin() const {
-    if (model_.skin > 0) return model_.skin;
+double Simulation::default_skin() const { return default_skin(model_, p_); }
+
+double Simulation::default_skin(const Model& model, const Particles& p) {
+    if (model.skin > 0) return model.skin;
     double mean = 0;
-    for (double r : p_.radius) mean += 2 * r;
-    mean = p_.size() ? mean / double(p_.size()) : 0.005;
-    return (model_.skin_steps > 0 ? 0.4 : 0.1) * mean;
+    for (double r : p.radius) mean += 2 * r;
+    mean = p.size() ? mean / double(p.size()) : 0.005;
+    return (model.skin_steps > 0 ? 0.4 : 0.1) * mean;
 }
 
 namespace {
