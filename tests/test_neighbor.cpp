@@ -176,7 +176,7 @@ TEST(Neighbor, GridOrderIsTheStableCellOrder) {
         const Vec3 ext = hi - lo;
         std::stable_sort(ax.begin(), ax.end(), [&](int a, int b) { return ext[a] < ext[b]; });
         EXPECT_EQ(hopper::grid_axes(p), ax);
-        if (spread > 1) EXPECT_EQ(ax[0], 2) << "the thin axis (z) is the run axis";
+        if (spread > 1) { EXPECT_EQ(ax[0], 2) << "the thin axis (z) is the run axis"; }
         auto key = [&](hopper::Index i) {
             const Vec3 c = (p.x[i] - lo) / cell;
             return std::array<std::uint64_t, 3>{std::uint64_t(c[ax[2]]), std::uint64_t(c[ax[1]]), std::uint64_t(c[ax[0]])};
@@ -196,7 +196,7 @@ TEST(Neighbor, GridOrderIsTheStableCellOrder) {
         for (hopper::Index i = 0; i < q.size(); ++i)
             for (auto k = sorted.offset[i]; k < sorted.offset[i + 1]; ++k) b.insert(std::minmax(q.id[i], q.id[sorted.j[k]]));
         EXPECT_EQ(a, b) << "spread " << spread;
-        if (spread < 1) EXPECT_GT(a.size(), 1000u);
+        if (spread < 1) { EXPECT_GT(a.size(), 1000u); }
     }
 }
 
@@ -282,7 +282,7 @@ TEST(Neighbor, CheckpointUnderTheOtherSkinRebuilds) {
             const bool due = a.profile().rebuilds > a_before;
             const bool rebuilt = b.profile().rebuilds > before;
             EXPECT_EQ(rebuilt, due || (saved > 0) != (resumed > 0)) << "saved skin_steps " << saved << ", resumed " << resumed;
-            if ((saved > 0) == (resumed > 0)) EXPECT_EQ(a.state_hash(), b.state_hash()) << "the same kind resumes bit for bit";
+            if ((saved > 0) == (resumed > 0)) { EXPECT_EQ(a.state_hash(), b.state_hash()) << "the same kind resumes bit for bit"; }
             EXPECT_EQ(b.skin_shares().size(), resumed > 0 ? b.particles().size() : 0u);
         }
 }

@@ -147,7 +147,7 @@ TEST(Stability, BedAtRestStaysAtRest) {
     int above = 0;
     for (std::size_t k = ke.size() / 2; k < ke.size(); ++k) {
         above += ke[k] >= 1e-13;
-        if (k > ke.size() / 2) EXPECT_FALSE(ke[k] >= 1e-13 && ke[k - 1] >= 1e-13) << "two samples in a row at " << k;
+        if (k > ke.size() / 2) { EXPECT_FALSE(ke[k] >= 1e-13 && ke[k - 1] >= 1e-13) << "two samples in a row at " << k; }
     }
     EXPECT_LE(above, 1);
     EXPECT_LT(ke.back(), 1e-13);

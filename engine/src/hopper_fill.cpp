@@ -88,7 +88,9 @@ double HopperRun::place(const std::vector<double>& d, double z_lo, double z_hi, 
     const double cell = dcell + gap;
     std::unordered_map<std::int64_t, std::vector<Index>> grid;
     auto key = [&](int x, int y, int z) { return (std::int64_t(x + 512) << 42) | (std::int64_t(y + 512) << 21) | std::int64_t(z + 8); };
-    auto cidx = [&](double v) { return int(std::floor(v / cell)); };
+    // Clamped into the key's range (a region far taller than any hopper, from extreme settings,
+    // shares its end cells instead of overflowing an int; the distance test stays exact).
+    auto cidx = [&](double v) { return int(std::clamp(std::floor(v / cell), -500.0, 1048000.0)); };
     for (Index j : near) grid[key(cidx(P.x[j].x()), cidx(P.x[j].y()), cidx(P.x[j].z()))].push_back(j);
     std::uniform_real_distribution<double> u(0, 1);
     const double angle = hopper_.cone_angle_deg * kPi / 180.0;

@@ -5,6 +5,7 @@
 #include <hdf5.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <fcntl.h>
 #include <fstream>
@@ -180,13 +181,67 @@ unsigned long long bytes_hash(const void* data, std::size_t n) {
     for (std::size_t k = 0; k < n; ++k) { h ^= c[k]; h *= 1099511628211ull; }
     return h;
 }
+
+// The whole file's checksum, in a 512-byte user block in front of the HDF5 data (which the
+// library skips): "hopperdem-checkpoint fnv1a XXXXXXXXXXXXXXXX\n" over every byte after it. A
+// damaged file is refused before HDF5 parses it: the library's own reader can fail on damaged
+// object headers (a use-after-free in H5Aexists found by the fuzzer under ASan).
+constexpr std::size_t kUserBlock = 512;
+const char kSumTag[] = "hopperdem-checkpoint fnv1a ";
+
+bool seal_file(const fs::path& f, std::string& err) {
+    std::fstream io(f, std::ios::in | std::ios::out | std::ios::binary);
+    if (!io) { err = "cannot reopen " + f.string(); return false; }
+    io.seekg(std::streamoff(kUserBlock));
+    std::uint64_t h = 1469598103934665603ull;
+    char buf[1 << 16];
+    while (io) {
+        io.read(buf, sizeof buf);
+        for (std::streamsize k = 0; k < io.gcount(); ++k) { h ^= static_cast<unsigned char>(buf[k]); h *= 1099511628211ull; }
+    }
+    io.clear();
+    char tag[64];
+    std::snprintf(tag, sizeof tag, "%s%016llx\n", kSumTag, (unsigned long long)h);
+    io.seekp(0);
+    io.write(tag, std::streamsize(std::strlen(tag)));
+    io.flush();
+    if (!io) { err = "cannot write the checksum of " + f.string(); return false; }
+    return true;
+}
+
+/// "" when the file's checksum holds (or the file has none: written before session 8), else why not.
+std::string check_seal(const fs::path& f) {
+    std::ifstream in(f, std::ios::binary);
+    char head[kUserBlock] = {};
+    in.read(head, sizeof head);
+    const bool has_block = in.gcount() == std::streamsize(kUserBlock);
+    char sig[8] = {};
+    in.read(sig, 8);
+    const bool hdf_at_512 = in.gcount() == 8 && std::memcmp(sig, "\x89HDF\r\n\x1a\n", 8) == 0;
+    const std::size_t tag_len = sizeof kSumTag - 1;
+    if (!has_block || std::memcmp(head, kSumTag, tag_len) != 0)
+        return hdf_at_512 ? "it has a user block without its checksum (damaged)" : "";  // an older checkpoint: no checksum
+    const unsigned long long want = std::strtoull(head + tag_len, nullptr, 16);
+    in.clear();
+    in.seekg(std::streamoff(kUserBlock));
+    std::uint64_t h = 1469598103934665603ull;
+    char buf[1 << 16];
+    while (in) {
+        in.read(buf, sizeof buf);
+        for (std::streamsize k = 0; k < in.gcount(); ++k) { h ^= static_cast<unsigned char>(buf[k]); h *= 1099511628211ull; }
+    }
+    return h == want ? "" : "its checksum differs (the file is damaged or cut short)";
+}
+
 }  // namespace
 
 bool write_checkpoint(const Archive& ar, const fs::path& path, std::string& err) {
     quiet();
     const fs::path tmp = path.string() + ".tmp";
     {
-        H f(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
+        H fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
+        H5Pset_userblock(fcpl, kUserBlock);
+        H f(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose);
         if (!f.ok()) { err = "cannot create " + tmp.string(); return false; }
         attr_string(f, "format", "hopperdem-checkpoint");
         attr_num<int>(f, "format_version", 1, H5T_NATIVE_INT);
@@ -206,6 +261,7 @@ bool write_checkpoint(const Archive& ar, const fs::path& path, std::string& err)
         attr_num<int>(f, "complete", 1, H5T_NATIVE_INT);
         if (H5Fflush(f, H5F_SCOPE_GLOBAL) < 0) { err = "cannot flush " + tmp.string(); return false; }
     }
+    if (!seal_file(tmp, err)) return false;
     if (!fsync_path(tmp, false)) { err = "cannot fsync " + tmp.string(); return false; }
     std::error_code ec;
     fs::rename(tmp, path, ec);
@@ -272,6 +328,10 @@ herr_t visit_entry_unguarded(hid_t obj, const char* name, const H5O_info_t* info
 bool read_checkpoint(const fs::path& path, Archive& ar, std::string& err) {
     quiet();
     if (!fs::exists(path)) { err = "no checkpoint at " + path.string(); return false; }
+    if (const std::string bad = check_seal(path); !bad.empty()) {
+        err = path.string() + " cannot be used: " + bad;
+        return false;
+    }
     H f(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
     if (!f.ok()) { err = path.string() + " is not a readable HDF5 file"; return false; }
     std::string format;
