@@ -293,7 +293,12 @@ int study_error_vs_time(const StudyOptions& opt) {
         const double n = double(ok.size());
         e /= n; rate /= n; bulk /= n; tdis /= n; wall /= n; be /= n; te /= n;
         std::string beds = std::to_string(ok.size());
-        if (ok.size() < row.runs.size()) beds += " of " + std::to_string(row.runs.size()) + " (others: " + row.runs.back().note + ")";
+        if (ok.size() < row.runs.size())
+            for (const auto& o : row.runs)
+                if (!o.ok) {
+                    beds += " of " + std::to_string(row.runs.size()) + " (another: " + o.note + ")";
+                    break;
+                }
         if (r.group == "bed") beds = "own fill";
         md << "| " << r.name << " | " << beds << " | " << fmt(rate, 5) << " | " << pct(e) << " | "
            << (ok.size() > 1 ? pct(emin) + " .. " + pct(emax) : std::string()) << " | " << pct(be) << " | " << pct(te) << " | "

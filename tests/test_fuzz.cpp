@@ -17,10 +17,12 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <sstream>
 #include <string>
@@ -155,6 +157,9 @@ void one_case(const std::string& text, const std::vector<std::string>& sets, con
                     ++t.stepped;
                     for (int k = 0; k < 20; ++k)
                         if (r->run->advance() != hopper::StepStatus::ok) break;
+                } else {
+                    ++t.refused;  // refused when made runnable (a bad mesh, a dt or overlap check)
+                    EXPECT_FALSE(std::get<hopper::SceneError>(made).message.empty()) << label;
                 }
             }
         } else {
@@ -332,4 +337,65 @@ TEST(Fuzz, RegressionCases) {
         }
     }
     for (const auto& f : t.failures) ADD_FAILURE() << f;
+}
+
+// STL meshes: an ASCII and a binary floor (two triangles) under two spheres, the ASCII one
+// mutated as text, the binary one cut short, with random bytes, a huge triangle count, NaN or
+// huge coordinates, degenerate (zero-area) triangles; and empty files. Each loaded, made
+// runnable and stepped: a clear refusal or a run, never an exception or a hang.
+TEST(Fuzz, DamagedStlMeshesNeverThrow) {
+    const fs::path dir = fs::temp_directory_path() / ("hopperdem_fuzz_stl_" + std::to_string(getpid()));
+    fs::create_directories(dir);
+    const std::string scene =
+        "[scene]\nname = \"mesh-fuzz\"\n[simulation]\ndt = 1e-5\nend_time = 0.01\nthreads = 1\n"
+        "[materials.glass]\nyoungs_modulus = 1e7\npoisson_ratio = 0.25\ndensity = 2500\n"
+        "[walls.floor]\ntype = \"mesh\"\nfile = \"" + (dir / "floor.stl").string() + "\"\n"
+        "[[particles]]\nposition = [0, 0, 0.004]\ndiameter = 0.005\n"
+        "[[particles]]\nposition = [0.01, 0, 0.004]\ndiameter = 0.005\n";
+    const std::string ascii =
+        "solid floor\n"
+        " facet normal 0 0 1\n  outer loop\n   vertex -0.05 -0.05 0\n   vertex 0.05 -0.05 0\n   vertex 0.05 0.05 0\n  endloop\n endfacet\n"
+        " facet normal 0 0 1\n  outer loop\n   vertex -0.05 -0.05 0\n   vertex 0.05 0.05 0\n   vertex -0.05 0.05 0\n  endloop\n endfacet\n"
+        "endsolid floor\n";
+    auto binary = [](const std::vector<std::array<float, 9>>& tris, std::uint32_t count) {
+        std::string b(80, ' ');
+        b.append(reinterpret_cast<const char*>(&count), 4);
+        for (const auto& t : tris) {
+            const float n[3] = {0, 0, 1};
+            b.append(reinterpret_cast<const char*>(n), 12);
+            b.append(reinterpret_cast<const char*>(t.data()), 36);
+            b.append(2, '\0');
+        }
+        return b;
+    };
+    const std::vector<std::array<float, 9>> good = {{-0.05f, -0.05f, 0, 0.05f, -0.05f, 0, 0.05f, 0.05f, 0},
+                                                    {-0.05f, -0.05f, 0, 0.05f, 0.05f, 0, -0.05f, 0.05f, 0}};
+    std::mt19937_64 rng(13);
+    Tally t;
+    for (int k = 0; k < 600; ++k) {
+        std::string stl;
+        switch (k % 8) {
+            case 0: case 1: stl = mutate(ascii, rng); break;
+            case 2: { stl = binary(good, 2); stl.resize(rng() % stl.size()); break; }
+            case 3: { stl = binary(good, 2); for (int j = 0; j < 8; ++j) stl[84 + rng() % (stl.size() - 84)] = char(rng()); break; }
+            case 4: stl = binary(good, std::uint32_t(rng() % 2 ? 0xffffffffu : 1000000000u)); break;
+            case 5: {
+                auto tr = good;
+                const float bad[] = {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(), 3e38f, -3e38f};
+                tr[rng() % 2][rng() % 9] = bad[rng() % 4];
+                stl = binary(tr, 2);
+                break;
+            }
+            case 6: { auto tr = good; for (auto& v : tr[rng() % 2]) v = 0.01f; stl = binary(tr, 2); break; }  // zero area
+            default: stl = k % 16 == 7 ? std::string() : std::string(1 + rng() % 83, 'x'); break;          // empty, no header
+        }
+        std::ofstream(dir / "floor.stl", std::ios::binary) << stl;
+        one_case(scene, {}, "stl case " + std::to_string(k), t);
+    }
+    std::printf("fuzz: %ld damaged STL meshes: %ld loaded (%ld stepped), %ld refused, %ld exceptions, slowest %.3f s\n", t.cases,
+                t.loaded, t.stepped, t.refused, t.thrown, t.slowest);
+    for (const auto& f : t.failures) ADD_FAILURE() << f;
+    EXPECT_GT(t.refused, 100);
+    EXPECT_GT(t.stepped, 50);
+    fs::remove_all(dir);
 }

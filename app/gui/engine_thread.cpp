@@ -222,6 +222,21 @@ bool EngineThread::apply_param(const std::string& key, const std::string& value)
 }
 
 void EngineThread::apply(std::uint64_t seq, const Command& c) {
+    // What a command throws (between steps, outside Run::advance's guard: closing the outlet
+    // removes particles, a refill builds a run) stops the run as a guard would, with the cause
+    // in the status line; the window stays, and a refill starts anew (docs/reliability.md).
+    try {
+        apply_unguarded(seq, c);
+    } catch (const std::exception& e) {
+        failed_ = std::string("a command (") + command_name(c.kind) + ") failed: " + e.what();
+        note("the run stopped: " + failed_ + "; refill (R) to start anew", true);
+    } catch (...) {
+        failed_ = std::string("a command (") + command_name(c.kind) + ") failed";
+        note("the run stopped: " + failed_ + "; refill (R) to start anew", true);
+    }
+}
+
+void EngineThread::apply_unguarded(std::uint64_t seq, const Command& c) {
     AppliedCommand rec;
     rec.seq = seq;
     rec.kind = c.kind;

@@ -198,7 +198,8 @@ public:
 private:
     EngineThread() = default;
     void loop();
-    void apply(std::uint64_t seq, const Command& c);
+    void apply(std::uint64_t seq, const Command& c);  ///< apply_unguarded, with what it throws as a stop
+    void apply_unguarded(std::uint64_t seq, const Command& c);
     bool apply_param(const std::string& key, const std::string& value);
     bool refill();
     void publish(bool force);
