@@ -1,9 +1,10 @@
 #include "bench_command.h"
 
-#include "hopper/io/beds.h"
 #include "peer_export.h"
 
 #include "hopper/hopper.h"
+#include "hopper/io/beds.h"
+#include "hopper/io/files.h"
 #include "hopper/io/h5.h"
 #include "hopper/scene.h"
 
@@ -129,12 +130,7 @@ int bench_scene(const BenchOptions& opt) {
     // they are left out of the key, so that they can be compared on one bed.
     namespace fs = std::filesystem;
     const hopper::io::BedCache cache(opt.cache_dir.empty() ? fs::path() : fs::path(opt.cache_dir));
-    std::string scene_text;
-    {
-        std::ostringstream s;
-        s << std::ifstream(opt.scene).rdbuf();
-        scene_text = s.str();
-    }
+    const std::string scene_text = hopper::io::read_text_file(opt.scene);
     const std::string key = hopper::io::bed_key(scene_text, opt.sets, -1, {"simulation.skin"});
     const std::string stem = fs::path(opt.scene).stem().string();
     bool loaded_bed = false;

@@ -4,7 +4,9 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <regex>
+#include <stdexcept>
 
 namespace hopperapp {
 
@@ -51,6 +53,7 @@ bool RunOutput::start(const Options& opt, std::string& err) {
         if (ec) { err = "cannot create " + (opt.dir / "vtk").string() + ": " + ec.message(); return false; }
         if (!hopper::io::write_walls_vtp(opt.dir / "vtk" / "walls.vtp", opt.walls, err)) return false;
     }
+    if (const char* f = std::getenv("HOPPER_FAULT_WRITE")) fault_job_ = std::atol(f);
     thread_ = std::thread([this] { loop(); });
     return true;
 }
@@ -97,14 +100,23 @@ void RunOutput::loop() {
             busy_ = true;
         }
         const auto t0 = Clock::now();
-        if (auto* f = std::get_if<hopper::io::SnapshotFrame>(&job)) {
-            write_snapshot(*f);
-        } else {
-            std::string err;
-            if (!hopper::io::write_checkpoint(std::get<hopper::Archive>(job), opt_.dir / "checkpoint.h5", err) && error_.empty())
-                error_ = err;
-            checkpoint_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
+        // Nothing thrown here may reach std::terminate (a full disk, memory): it becomes the
+        // writer's error, the run stops at its next step with the cause (exit 1), and the jobs
+        // after it (the checkpoint of the stop) are still tried.
+        try {
+            if (jobs_++ == fault_job_) throw std::runtime_error("a fault injected in the writer's job " + std::to_string(fault_job_) + " (HOPPER_FAULT_WRITE)");
+            if (auto* f = std::get_if<hopper::io::SnapshotFrame>(&job)) {
+                write_snapshot(*f);
+            } else {
+                std::string err;
+                if (!hopper::io::write_checkpoint(std::get<hopper::Archive>(job), opt_.dir / "checkpoint.h5", err) && error_.empty())
+                    error_ = err;
+                checkpoint_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
+            }
+        } catch (const std::exception& e) {
+            if (error_.empty()) error_ = std::string("the output writer failed: ") + e.what();
         }
+        if (!error_.empty()) failed_.store(true, std::memory_order_relaxed);
         writer_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
         {
             std::lock_guard<std::mutex> lk(mu_);

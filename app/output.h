@@ -10,6 +10,7 @@
 #include "hopper/io/vtk.h"
 #include "hopper/walls.h"
 
+#include <atomic>
 #include <condition_variable>
 #include <deque>
 #include <map>
@@ -47,6 +48,9 @@ public:
                 const std::map<std::string, std::map<std::string, double>>& attributes, std::string& err);
 
     std::size_t snapshots_written() const { return next_index_; }
+    /// The writer has failed (a write error or an exception in it): the run stops, finish()
+    /// returns the cause. Read by the engine thread between steps.
+    bool failed() const { return failed_.load(std::memory_order_relaxed); }
     double copy_seconds = 0;       ///< engine thread time spent copying and queueing (unit: s)
     double writer_seconds = 0;     ///< writer thread busy time (unit: s)
     std::size_t max_queue = 0;     ///< deepest the queue got
@@ -67,7 +71,10 @@ private:
     std::deque<Job> queue_;
     bool busy_ = false;
     bool stop_ = false;
-    std::string error_;  ///< the first writer error
+    std::string error_;  ///< the first writer error (written by the writer thread, read after join)
+    std::atomic<bool> failed_{false};
+    long fault_job_ = -1;  ///< HOPPER_FAULT_WRITE=N: the writer's N-th job throws (the fault tests)
+    long jobs_ = 0;
 };
 
 /// Bytes of the files under dir (recursively).

@@ -5,6 +5,7 @@
 #include "output.h"
 #include "progress.h"
 
+#include "hopper/hash.h"
 #include "hopper/hopper.h"
 #include "hopper/io/beds.h"
 #include "hopper/io/files.h"
@@ -70,13 +71,6 @@ struct SignalScope {
     }
 };
 
-std::string read_file(const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-}
-
 std::string human_bytes(std::uintmax_t b) {
     char buf[64];
     if (b >= (1u << 20)) std::snprintf(buf, sizeof buf, "%.1f MiB", double(b) / double(1u << 20));
@@ -128,7 +122,7 @@ int resolve_resume(RunOptions& opt, hopper::Archive& ckpt, std::string& scene_te
                   << "a new run with hopperdem run SCENE --out NEWDIR (or --out " << dir.string() << " --overwrite)\n";
         return 2;
     }
-    if (!opt.scene.empty() && read_file(opt.scene) != scene_text) {
+    if (!opt.scene.empty() && hopper::io::read_text_file(opt.scene) != scene_text) {
         std::cerr << "error: --resume " << dir.string() << ": the scene file " << opt.scene << " differs from the one the run "
                   << "started with (" << path << ", kept in checkpoint.h5). Fix: leave the scene out (hopperdem run --resume "
                   << dir.string() << "), or start a new run in another --out directory\n";
@@ -350,6 +344,7 @@ void write_failure_state(const fs::path& path, const hopper::Particles& p) {
 struct Outcome {
     hopper::StepStatus status = hopper::StepStatus::ok;
     int interrupted = 0;  ///< the signal
+    bool writer_failed = false;  ///< the output writer failed (RunOutput::failed): stopped, resumable
     bool finished = false;
     double wall = 0;      ///< wall time of the whole run, resumed parts included (unit: s)
 };
@@ -590,6 +585,7 @@ Outcome RunCommand::loop() {
     write_progress(true);
     while (sim_.steps() < run_.end_step()) {
         if (g_signal) { o.interrupted = g_signal; break; }
+        if (output_.failed()) { o.writer_failed = true; break; }
         rec_.particle_steps += sim_.particles().size();
         o.status = run_.advance();
         const std::uint64_t s = sim_.steps();
@@ -622,9 +618,10 @@ nlohmann::ordered_json RunCommand::summary(const Outcome& o) const {
     j["scene"] = opt_.scene;
     j["status"] = o.status == hopper::StepStatus::failed ? "failed"
                   : o.status != hopper::StepStatus::ok ? "diverged"
-                  : o.interrupted                      ? "interrupted"
+                  : o.interrupted || o.writer_failed   ? "interrupted"
                                                        : "completed";
     if (o.status != hopper::StepStatus::ok) j["stop"] = hopper::describe_stop(run_.report());
+    if (o.writer_failed) j["stop"] = "the output writer failed (the cause is printed; continue with --resume)";
     if (resumed_from_) j["resumed_from_step"] = resumed_from_;
     if (!bed_from_.empty()) j["bed_from"] = bed_from_;
     if (!bed_saved_.empty()) j["bed_saved"] = bed_saved_;
@@ -647,11 +644,8 @@ nlohmann::ordered_json RunCommand::summary(const Outcome& o) const {
         // A hopper emptied to its last particle has no state left to hash (state_hash is then
         // FNV-1a's offset basis, 14650fb0739d0383): the discharge series (time, mass, count,
         // remaining, kinetic energy of every sample) carries the bits of the whole discharge.
-        std::uint64_t d = 1469598103934665603ull;
-        auto mix = [&](const void* p, std::size_t n) {
-            const auto* c = static_cast<const unsigned char*>(p);
-            for (std::size_t k = 0; k < n; ++k) { d ^= c[k]; d *= 1099511628211ull; }
-        };
+        std::uint64_t d = hopper::kFnvOffset;
+        auto mix = [&](const void* p, std::size_t n) { d = hopper::fnv1a(p, n, d); };
         for (const auto& s : hop->series()) {
             const std::uint64_t cnt = s.count, rem = s.remaining;
             mix(&s.t, sizeof s.t); mix(&s.mass, sizeof s.mass); mix(&cnt, sizeof cnt); mix(&rem, sizeof rem);
@@ -688,7 +682,10 @@ bool RunCommand::write_files(nlohmann::ordered_json& j, std::string& err) {
         tables.push_back({"/discharge", discharge->numeric()});
         hopper_attributes(attrs, *hop);
     }
-    if (!output_.finish(tables, attrs, err)) return false;
+    // A writer that failed loses nothing else: the tables, the CSV files and summary.json are
+    // still written, and the writer's cause is returned at the end.
+    std::string writer_err;
+    const bool writer_ok = output_.finish(tables, attrs, writer_err);
     if (!write_atomic(out_ / "timeseries.csv", rec_.series.csv(), err)) return false;
     if (!opt_.trace.empty() && !write_atomic(out_ / "trace.csv", rec_.trace.csv(), err)) return false;
     if (discharge && !write_atomic(out_ / "discharge.csv", discharge->csv(), err)) return false;
@@ -703,6 +700,7 @@ bool RunCommand::write_files(nlohmann::ordered_json& j, std::string& err) {
     // All files of the directory but summary.json itself (written next).
     j["output"]["total_bytes"] = directory_bytes(out_) - bytes_of(out_ / "summary.json");
     if (!write_atomic(out_ / "summary.json", j.dump(2) + "\n", err)) return false;
+    if (!writer_ok) { err = writer_err; return false; }
     if (!opt_.quiet)
         std::fprintf(stdout, "output: %s in %s (run.h5 %s, %zu snapshots, VTK %s, checkpoint %s); the engine spent %.3f s copying, "
                      "the writer %.2f s writing\n", human_bytes(j["output"]["total_bytes"].get<std::uintmax_t>()).c_str(), out_.c_str(),
@@ -754,11 +752,12 @@ int RunCommand::execute() {
         rec_.next_snapshot += scene_.output.snapshot_every;
     }
     const Outcome o = loop();
-    if (o.interrupted) {
-        checkpoint(false);
+    if (o.interrupted || o.writer_failed) {
+        checkpoint(false);  // (after a writer failure the writer still tries it)
         if (!opt_.quiet)
             std::fprintf(stderr, "%s at step %llu (t = %.4f s): checkpoint written to %s; continue with hopperdem run --resume %s\n",
-                         o.interrupted == SIGINT ? "interrupted (SIGINT)" : "terminated (SIGTERM)", (unsigned long long)sim_.steps(),
+                         o.writer_failed ? "stopped (the output writer failed)" : o.interrupted == SIGINT ? "interrupted (SIGINT)" : "terminated (SIGTERM)",
+                         (unsigned long long)sim_.steps(),
                          sim_.time(), (out_ / "checkpoint.h5").c_str(), out_.c_str());
     } else if (o.finished || o.status != hopper::StepStatus::ok) {
         checkpoint(true);  // marks the run as finished (or stopped by a guard): --resume refuses it, a new run may reuse --out
@@ -804,7 +803,7 @@ int run_scene(const RunOptions& opt_in) {
     }
     auto loaded = opt.resume.empty() ? hopper::load_scene(opt.scene, opt.sets)
                                      : hopper::load_scene_text(scene_text, opt.scene, opt.sets);
-    if (opt.resume.empty()) scene_text = read_file(opt.scene);
+    if (opt.resume.empty()) scene_text = hopper::io::read_text_file(opt.scene);
     if (auto* err = std::get_if<hopper::SceneError>(&loaded)) {
         std::cerr << "error: " << err->message << "\n";
         return 2;

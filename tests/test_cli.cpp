@@ -125,6 +125,36 @@ TEST(Cli, ExceptionBelowTheStepExitsOneWithTheFailureState) {
     fs::remove_all(dir);
 }
 
+// What the output writer throws (here injected: HOPPER_FAULT_WRITE=2, its third job) never
+// reaches std::terminate: the run stops at its next step with the cause (exit 1), the tables,
+// CSV files and summary.json ("status": "interrupted") are written, the writer still writes the
+// checkpoint of the stop, and --resume carries the run to the bits of one never stopped.
+TEST(Cli, WriterFailureStopsTheRunAndItResumesToTheSameBits) {
+    const auto dir = fs::temp_directory_path() / "hopperdem_cli_writer";
+    fs::remove_all(dir);
+    const std::string scene = std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/ci-small.toml";
+    const std::string sets = " --threads 1 --set discharge.max_time=0.2 --quiet";
+    std::string msg;
+    ASSERT_EQ(hoptest::run_hopperdem("run " + scene + " --out " + (dir / "a").string() + sets, &msg, "HOPPER_FAULT_WRITE=2"), 1) << msg;
+    EXPECT_NE(msg.find("the output writer failed: a fault injected"), std::string::npos) << msg;
+    EXPECT_EQ(msg.find("terminate"), std::string::npos) << msg;
+    EXPECT_NE(slurp(dir / "a" / "summary.json").find("\"status\": \"interrupted\""), std::string::npos);
+    EXPECT_TRUE(fs::exists(dir / "a" / "discharge.csv"));
+    ASSERT_TRUE(fs::exists(dir / "a" / "checkpoint.h5"));
+    ASSERT_EQ(run("run --resume " + (dir / "a").string() + " --threads 1 --quiet", &msg), 0) << msg;
+    ASSERT_EQ(run("run " + scene + " --out " + (dir / "b").string() + sets, &msg), 0) << msg;
+    auto hash_of = [&](const fs::path& d) {
+        const std::string j = slurp(d / "summary.json");
+        const auto at = j.find("\"discharge_hash\"");
+        return at == std::string::npos ? std::string("none") : j.substr(at, 37);
+    };
+    EXPECT_EQ(hash_of(dir / "a"), hash_of(dir / "b"));
+    EXPECT_NE(hash_of(dir / "a"), "none");
+    // The resumed run's file is sealed again and reads whole.
+    EXPECT_EQ(run("analyze " + (dir / "a").string(), &msg), 0) << msg;
+    fs::remove_all(dir);
+}
+
 // A finished run exits 0 even when output.analyze finds nothing to analyse (the outlet had
 // barely opened): a note, not "bad input"; `hopperdem analyze DIR` alone still refuses (2).
 TEST(Cli, FinishedRunWithNothingToAnalyseExitsZero) {

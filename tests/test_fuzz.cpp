@@ -7,6 +7,8 @@
 // study files under assets/studies; the cases that once failed are kept at the end as
 // regression tests. `HOPPER_FUZZ_CASES=N` runs N scene cases instead of 10,000.
 #include "hopper/archive.h"
+#include "hopper/io/analysis.h"
+#include "hopper/io/frame.h"
 #include "hopper/io/h5.h"
 #include "hopper/params.h"
 #include "hopper/run.h"
@@ -19,6 +21,7 @@
 
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -397,5 +400,146 @@ TEST(Fuzz, DamagedStlMeshesNeverThrow) {
     for (const auto& f : t.failures) ADD_FAILURE() << f;
     EXPECT_GT(t.refused, 100);
     EXPECT_GT(t.stepped, 50);
+    fs::remove_all(dir);
+}
+
+// Run files (run.h5) cut short, with bits flipped, bytes zeroed or randomised, fed to the
+// analysis (`hopperdem analyze`, output.analyze) and to a resume's reopen: a clear refusal or
+// a result, never an exception or a crash (the sanitizer lane runs this too). A finished run's
+// file is sealed (a whole-file checksum in its user block): a damaged sealed file is refused
+// before HDF5 parses it, and one that reads must give the good file's numbers. A file without
+// the seal (a run killed with SIGKILL) is parsed: the per-dataset checksums refuse flipped data.
+namespace {
+fs::path make_run_file(const fs::path& dir) {
+    auto loaded = hopper::load_scene(std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/ci-small.toml",
+                                     {"fill.bed_height=0", "fill.count=300"});
+    EXPECT_TRUE(std::holds_alternative<hopper::Scene>(loaded));
+    const auto& scene = std::get<hopper::Scene>(loaded);
+    auto made = hopper::make_run(scene, 1);
+    EXPECT_TRUE(std::holds_alternative<hopper::RunSetup>(made));
+    auto& run = *std::get<hopper::RunSetup>(made).run;
+    hopper::io::RunFile rf;
+    std::string err;
+    hopper::io::RunMeta meta;
+    meta.scene_name = "ci-small";
+    meta.hopper = {{"cone_height_m", 0.0101}};
+    const fs::path f = dir / "run.h5";
+    EXPECT_TRUE(rf.create(f, meta, err)) << err;
+    std::vector<double> t, m;
+    std::size_t index = 0;
+    for (long s = 0; s < 400000 && index < 6; ++s) {
+        if (run.advance() != hopper::StepStatus::ok) break;
+        const auto* h = run.hopper();
+        if (h->time_since_open() > 0 && s % 400 == 0) {
+            hopper::io::SnapshotFrame fr;
+            hopper::io::take_frame(run.sim(), h, fr);
+            fr.index = index++;
+            EXPECT_TRUE(rf.write_snapshot(fr, err)) << err;
+            t.push_back(fr.time_since_open);
+            m.push_back(fr.discharged_mass + 1e-6);  // (the table's last row is the total)
+        }
+    }
+    EXPECT_EQ(index, 6u);
+    EXPECT_TRUE(rf.write_table("/discharge", {{"t_s", t}, {"mass_kg", m}}, err)) << err;
+    rf.close();
+    return f;
+}
+}  // namespace
+
+TEST(Fuzz, DamagedRunFilesAreRefusedOrReadWhole) {
+    const fs::path dir = fs::temp_directory_path() / "hopperdem_fuzz_run";
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const fs::path good = make_run_file(dir);
+    hopper::io::AnalysisSpec spec;
+    spec.mass_fraction = 1.0;
+    hopper::io::AnalysisResult want;
+    std::string err;
+    ASSERT_TRUE(hopper::io::analyze_run(good, spec, want, err)) << err;
+    ASSERT_GT(want.snapshots, 0u);
+    const std::string sealed = slurp(good);
+    // The same file without its seal: what a run killed mid-way leaves.
+    std::string unsealed = sealed;
+    ASSERT_EQ(unsealed.compare(0, 20, "hopperdem-run fnv1a "), 0) << "the run file is not sealed";
+    const std::string open_tag = "hopperdem-run open\n";  // (docs/output-format.md)
+    std::fill(unsealed.begin(), unsealed.begin() + 64, '\0');
+    std::copy(open_tag.begin(), open_tag.end(), unsealed.begin());
+    std::mt19937_64 rng(23);
+    long refused = 0, same = 0, read_other = 0, library_crashes = 0, library_hangs = 0;
+    const int cases = 800;
+    for (int k = 0; k < cases; ++k) {
+        const bool seal = k % 2 == 0;
+        std::string b = seal ? sealed : unsealed;
+        switch ((k / 2) % 4) {
+            case 0: b.resize(rng() % b.size()); break;
+            case 1: b[rng() % b.size()] ^= char(1 << (rng() % 8)); break;
+            case 2: { const std::size_t at = rng() % b.size(); for (std::size_t i = at; i < std::min(b.size(), at + 64); ++i) b[i] = 0; break; }
+            default: for (int j = 0; j < 16; ++j) b[rng() % b.size()] = char(rng()); break;
+        }
+        const fs::path f = dir / "bad.h5";
+        std::ofstream(f, std::ios::binary | std::ios::trunc) << b;
+        try {
+            hopper::io::AnalysisResult got;
+            err.clear();
+            if (!hopper::io::analyze_run(f, spec, got, err)) {
+                EXPECT_FALSE(err.empty()) << "case " << k << ": refused without a reason";
+                ++refused;
+                if (err.find("HDF5 library failed") != std::string::npos) ++library_crashes;
+                if (err.find("did not end") != std::string::npos) ++library_hangs;
+            } else if (got.snapshots == want.snapshots && got.vr == want.vr && got.abs_wr == want.abs_wr &&
+                       got.mass_total == want.mass_total && got.angle_map_deg == want.angle_map_deg) {
+                ++same;
+            } else {
+                ++read_other;
+                // Neither a sealed file nor an unsealed one (its datasets and attributes carry
+                // checksums) reads to other numbers.
+                ADD_FAILURE() << "case " << k << (seal ? " (sealed)" : " (unsealed)") << ": a damaged run file was analysed to other numbers";
+            }
+            hopper::io::RunFile rf;  // a resume reopens the file: refused or opened, never a crash
+            err.clear();
+            if (rf.reopen(f, 1e9, err)) rf.close(); else EXPECT_FALSE(err.empty()) << "case " << k;
+        } catch (const std::exception& e) {
+            ADD_FAILURE() << "run file case " << k << ": exception " << e.what();
+        }
+    }
+    std::printf("fuzz: %d damaged run files (half sealed): %ld refused (%ld where libhdf5 crashed in the checking child, %ld where it "
+                "hung), %ld read to the same numbers, %ld read to other numbers\n",
+                cases, refused, library_crashes, library_hangs, same, read_other);
+    EXPECT_GT(refused, cases / 2);
+    fs::remove_all(dir);
+}
+
+// The child that reads an unsealed run file first: a crash or a hang of the library there
+// (injected: HOPPER_FAULT_PROBE) is a refusal with the cause, and the caller goes on.
+TEST(Fuzz, UnsealedRunFileProbeSurvivesALibraryCrashOrHang) {
+    const fs::path dir = fs::temp_directory_path() / "hopperdem_fuzz_probe";
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const fs::path good = make_run_file(dir);
+    std::string b = slurp(good);
+    const std::string open_tag = "hopperdem-run open\n";
+    std::fill(b.begin(), b.begin() + 64, '\0');
+    std::copy(open_tag.begin(), open_tag.end(), b.begin());
+    const fs::path f = dir / "open.h5";
+    std::ofstream(f, std::ios::binary | std::ios::trunc) << b;
+    EXPECT_EQ(hopper::io::RunReader::probe(f), "");  // the intact open file reads whole
+    setenv("HOPPER_FAULT_PROBE", "crash", 1);
+    const std::string crash = hopper::io::RunReader::probe(f);
+    setenv("HOPPER_FAULT_PROBE", "hang", 1);
+    setenv("HOPPER_PROBE_LIMIT_S", "0.5", 1);
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::string hang = hopper::io::RunReader::probe(f);
+    const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    unsetenv("HOPPER_FAULT_PROBE");
+    unsetenv("HOPPER_PROBE_LIMIT_S");
+    // (signal 11; 6 under ASan, whose handler takes the SIGSEGV and aborts)
+    EXPECT_NE(crash.find("the HDF5 library failed on it (signal "), std::string::npos) << crash;
+    EXPECT_NE(hang.find("did not end"), std::string::npos) << hang;
+    EXPECT_LT(waited, 5.0);
+    hopper::io::AnalysisSpec spec;
+    spec.mass_fraction = 1.0;
+    hopper::io::AnalysisResult r;
+    std::string err;
+    EXPECT_TRUE(hopper::io::analyze_run(f, spec, r, err)) << err;
     fs::remove_all(dir);
 }

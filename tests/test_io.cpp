@@ -496,6 +496,7 @@ TEST(Io, VtkAndXdmfReadBack) {
         EXPECT_EQ((*it)[2].matched ? 3 : 1, f->components) << field;
         hopper::io::SnapshotInfo s;
         s.group = group;
+        s.count = n;  // (the reader checks a dataset's length against its snapshot's count)
         if (f->store == hopper::FieldStore::u32) {
             std::vector<std::uint32_t> ids;
             ASSERT_TRUE(rd.read_ids(s, ids, err)) << err;

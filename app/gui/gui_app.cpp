@@ -9,6 +9,7 @@
 #include "render/render_command.h"
 
 #include "hopper/io/beds.h"
+#include "hopper/io/files.h"
 
 #include <CLI/CLI.hpp>
 #include <backends/imgui_impl_glfw.h>
@@ -297,9 +298,7 @@ bool GuiApp::start_engine() {
         // The bed cache of hopperdem run --bed-cache and bench (docs/output-format.md): the key
         // is the scene file's text, the overrides and the thread count.
         auto cache = std::make_shared<hopper::io::BedCache>();
-        std::ostringstream text;
-        text << std::ifstream(opt_.scene).rdbuf();
-        const std::string scene_text = text.str(), stem = std::filesystem::path(opt_.scene).stem().string();
+        const std::string scene_text = hopper::io::read_text_file(opt_.scene), stem = std::filesystem::path(opt_.scene).stem().string();
         const std::string name = ui_scene_.name;
         eo.find_bed = [cache, scene_text, stem](const std::vector<std::string>& sets, int threads, hopper::Archive& bed) {
             std::string why;

@@ -1,5 +1,7 @@
 #include "hopper/scene.h"
 
+#include "hopper/io/files.h"
+
 #include <Eigen/Geometry>
 #include <toml++/toml.h>
 
@@ -265,11 +267,10 @@ std::variant<Scene, SceneError> load_impl(const std::string& text, const std::st
 }  // namespace
 
 std::variant<Scene, SceneError> load_scene(const std::string& path, const std::vector<std::string>& sets) {
-    std::ifstream in(path);
-    if (!in) return SceneError{"cannot open scene file '" + path + "': check the path (scenes ship in assets/scenes/)"};
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return load_impl(ss.str(), path, sets);
+    std::string text;
+    if (!io::read_text_file(path, text))
+        return SceneError{"cannot open scene file '" + path + "': check the path (scenes ship in assets/scenes/)"};
+    return load_impl(text, path, sets);
 }
 
 std::variant<Scene, SceneError> load_scene_text(const std::string& text, const std::string& name,

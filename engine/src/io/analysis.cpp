@@ -274,6 +274,7 @@ bool analyze_run(const std::filesystem::path& run_h5, AnalysisSpec spec, Analysi
     std::vector<double> m;
     std::string e2;
     if (rd.read_column("/discharge", "mass_kg", m, e2) && !m.empty()) total = m.back();
+    else if (e2.rfind("no dataset", 0) != 0) { err = run_h5.string() + ": " + e2; return false; }  // there but damaged
     for (const auto& s : rd.snapshots()) total = std::max(total, s.discharged_mass);
     if (total <= 0) {
         err = run_h5.string() + ": nothing was discharged in the snapshots (is it a hopper run that opened its outlet?)";
@@ -291,6 +292,12 @@ bool analyze_run(const std::filesystem::path& run_h5, AnalysisSpec spec, Analysi
             SnapshotFrame::Column c;
             c.field = f;
             if (!rd.read(s, std::string(f->name), c.values, err)) return false;
+            for (float v : c.values)
+                if (!std::isfinite(v)) {
+                    err = run_h5.string() + ": " + s.group + "/" + std::string(f->name) +
+                          " holds a value that is not finite (the run file is damaged)";
+                    return false;
+                }
             fr.columns.push_back(std::move(c));
         }
         frames.push_back(std::move(fr));

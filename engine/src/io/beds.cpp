@@ -1,5 +1,6 @@
 #include "hopper/io/beds.h"
 
+#include "hopper/hash.h"
 #include "hopper/io/h5.h"
 
 #include <algorithm>
@@ -7,15 +8,6 @@
 #include <cstdlib>
 
 namespace hopper::io {
-
-std::uint64_t fnv1a(const std::string& text) {
-    std::uint64_t h = 1469598103934665603ull;
-    for (unsigned char c : text) {
-        h ^= c;
-        h *= 1099511628211ull;
-    }
-    return h;
-}
 
 bool shapes_bed(const std::string& set, const std::vector<std::string>& ignore) {
     const std::string key = set.substr(0, set.find('='));
@@ -52,7 +44,7 @@ std::uintmax_t BedCache::default_max_bytes() {
 
 fs::path BedCache::file_for(const std::string& stem, const std::string& key) const {
     char h[24];
-    std::snprintf(h, sizeof h, "-%016llx.h5", (unsigned long long)fnv1a(key));
+    std::snprintf(h, sizeof h, "-%016llx.h5", (unsigned long long)hopper::fnv1a(key));
     return dir_ / (stem + h);
 }
 

@@ -2,6 +2,8 @@
 // the state hash (bitwise identity of runs, resumes and code paths).
 #include "hopper/simulation.h"
 
+#include "hopper/hash.h"
+
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -96,15 +98,9 @@ Energies Simulation::energies() const {
 }
 
 std::uint64_t Simulation::state_hash() const {
-    std::uint64_t h = 1469598103934665603ull;
-    auto mix = [&](const void* data, std::size_t bytes) {
-        const auto* c = static_cast<const unsigned char*>(data);
-        for (std::size_t k = 0; k < bytes; ++k) { h ^= c[k]; h *= 1099511628211ull; }
-    };
-    mix(p_.x.data(), p_.x.size() * sizeof(Vec3));
-    mix(p_.v.data(), p_.v.size() * sizeof(Vec3));
-    mix(p_.w.data(), p_.w.size() * sizeof(Vec3));
-    return h;
+    std::uint64_t h = fnv1a(p_.x.data(), p_.x.size() * sizeof(Vec3));
+    h = fnv1a(p_.v.data(), p_.v.size() * sizeof(Vec3), h);
+    return fnv1a(p_.w.data(), p_.w.size() * sizeof(Vec3), h);
 }
 
 }  // namespace hopper

@@ -41,8 +41,9 @@ void Simulation::list_rebuild(const std::vector<std::int64_t>& new_to_old) {
         // quarter of the shortest periodic length, so that a pair is in reach through one
         // image only (neighbor.cpp); make_run refuses a length below 4 (r_max + skin/20).
         const double quarter = 0.2499999 * dom.min_periodic_length();
-        const double rmax = N ? *std::max_element(p_.radius.begin(), p_.radius.end()) : 0.0;
-        if (rmax + hi > quarter) {
+        // (a scene without a periodic axis never scans the radii for it)
+        const double rmax = N && dom.any_periodic() ? *std::max_element(p_.radius.begin(), p_.radius.end()) : 0.0;
+        if (dom.any_periodic() && rmax + hi > quarter) {
             for_rows(N, [&](std::size_t b, std::size_t e, int) {
                 for (std::size_t i = b; i < e; ++i)
                     share_[i] = std::clamp(span * p_.v[i].norm(), lo, std::max(lo, std::min(hi, quarter - p_.radius[i])));

@@ -15,9 +15,6 @@ namespace hopper::io {
 
 namespace fs = std::filesystem;
 
-/// FNV-1a of a text (64 bits).
-std::uint64_t fnv1a(const std::string& text);
-
 /// Whether an override changes the settled bed: all do but output.*, discharge.* and the keys
 /// starting with one of `ignore` (e.g. "simulation.skin": how fast, not what, is computed).
 bool shapes_bed(const std::string& set, const std::vector<std::string>& ignore = {});

@@ -54,10 +54,12 @@ public:
     RunFile(const RunFile&) = delete;
     RunFile& operator=(const RunFile&) = delete;
 
-    /// Creates (truncates) the file and writes the metadata.
+    /// Creates (truncates) the file and writes the metadata. Until close() seals it, its user
+    /// block says "hopperdem-run open" (docs/output-format.md).
     bool create(const fs::path& path, const RunMeta& meta, std::string& err);
     /// Opens an existing run file to continue it (resume): snapshots later than `after_time` are
-    /// removed (the resumed run writes them again). False if it cannot be opened.
+    /// removed (the resumed run writes them again). False if it cannot be opened or is damaged
+    /// (its seal, or, unsealed, a read of the whole of it: RunReader::open).
     bool reopen(const fs::path& path, double after_time, std::string& err);
     /// Appends one snapshot group (chunked, shuffle + deflate) and flushes the file.
     bool write_snapshot(const SnapshotFrame& f, std::string& err);
@@ -74,6 +76,7 @@ public:
 private:
     std::int64_t file_ = -1;  // an hid_t
     fs::path path_;
+    bool user_block_ = false;  ///< sealed by close() (run files of the format's first versions have none)
     std::vector<SnapshotInfo> index_;
 };
 
@@ -84,6 +87,10 @@ public:
     ~RunReader();
     RunReader(const RunReader&) = delete;
     RunReader& operator=(const RunReader&) = delete;
+    /// Opens a run file. A sealed file (closed by its run: the whole-file checksum in its user
+    /// block) is checked before HDF5 parses it; an unsealed one (a run still writing it, or
+    /// killed) is first read whole in a child process (HDF5 1.10 can crash on damaged metadata:
+    /// a crash there becomes this refusal). False with the reason when damaged.
     bool open(const fs::path& path, std::string& err);
     const std::vector<SnapshotInfo>& snapshots() const { return index_; }
     /// A float field of a snapshot (count * components values).
@@ -95,8 +102,15 @@ public:
     /// A numeric attribute of a group or dataset.
     bool read_attribute(const std::string& object, const std::string& name, double& out) const;
 
+    /// Reads an unsealed run file whole in a child process: "" or why it cannot be read.
+    static std::string probe(const fs::path& path);
+
 private:
+    bool open_hdf5(const fs::path& path, std::string& err);
+    /// Every snapshot's datasets and every table column, their extents and checksums checked.
+    std::string read_all() const;
     std::int64_t file_ = -1;  // an hid_t
+    std::uintmax_t file_bytes_ = 0;
     std::vector<SnapshotInfo> index_;
 };
 
