@@ -38,7 +38,7 @@ hopper_test(test_fuzz)
 find_package(tomlplusplus REQUIRED)
 target_sources(test_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/app/sweep_study.cpp)
 target_include_directories(test_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/app)
-target_link_libraries(test_fuzz PRIVATE engine_io tomlplusplus::tomlplusplus)
+target_link_libraries(test_fuzz PRIVATE engine_io tomlplusplus::tomlplusplus HDF5::HDF5)  # (the run-file regression cases edit files with the C API)
 hopper_test(test_hopper)
 hopper_test(test_stability)
 # Output and restart: HDF5 run file and checkpoints, VTK read back with VTK's readers, analysis.

@@ -18,6 +18,7 @@
 #include "sweep_study.h"
 
 #include <gtest/gtest.h>
+#include <hdf5.h>
 
 #include <array>
 #include <chrono>
@@ -541,5 +542,67 @@ TEST(Fuzz, UnsealedRunFileProbeSurvivesALibraryCrashOrHang) {
     hopper::io::AnalysisResult r;
     std::string err;
     EXPECT_TRUE(hopper::io::analyze_run(f, spec, r, err)) << err;
+    fs::remove_all(dir);
+}
+
+// The run-file cases that once analysed to other numbers or hung (session 9), rebuilt with the
+// HDF5 API on an intact file (the fuzzer's own bytes change with the build): an attribute of a
+// snapshot changed behind its checksum, a snapshot's count that disagrees with its datasets,
+// the discharge table's values changed behind theirs, and the /hopper cone height. Each is
+// refused by analyze_run, sealed or not (an edit through HDF5 leaves the seal stale: refused
+// before parsing; the same file unsealed: refused by the checksums).
+TEST(Fuzz, RunFileRegressionCases) {
+    const fs::path dir = fs::temp_directory_path() / "hopperdem_fuzz_run_regr";
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const fs::path good = make_run_file(dir);
+    const std::string bytes = slurp(good);
+    struct Edit { const char* what; const char* object; const char* attr; const char* dataset; };
+    const Edit edits[] = {
+        {"a snapshot's time since opening", "/snapshots/000002", "time_since_open_s", nullptr},
+        {"a snapshot's count", "/snapshots/000001", "count", nullptr},
+        {"a snapshot's discharged mass", "/snapshots/000003", "discharged_mass_kg", nullptr},
+        {"the hopper's cone height", "/hopper", "cone_height_m", nullptr},
+        {"the discharge table", nullptr, nullptr, "/discharge/mass_kg"},
+    };
+    hopper::io::AnalysisSpec spec;
+    spec.mass_fraction = 1.0;
+    for (const auto& e : edits)
+        for (bool sealed : {true, false}) {
+            const fs::path f = dir / "edited.h5";
+            std::string b = bytes;
+            if (!sealed) {
+                const std::string open_tag = "hopperdem-run open\n";
+                std::fill(b.begin(), b.begin() + 64, '\0');
+                std::copy(open_tag.begin(), open_tag.end(), b.begin());
+            }
+            std::ofstream(f, std::ios::binary | std::ios::trunc) << b;
+            {
+                const hid_t h = H5Fopen(f.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+                ASSERT_GE(h, 0);
+                if (e.attr) {
+                    const hid_t o = H5Oopen(h, e.object, H5P_DEFAULT);
+                    const hid_t a = H5Aopen(o, e.attr, H5P_DEFAULT);
+                    double v = 0;
+                    ASSERT_GE(H5Aread(a, H5T_NATIVE_DOUBLE, &v), 0) << e.what;
+                    v = v * 1.5 + 1;
+                    ASSERT_GE(H5Awrite(a, H5T_NATIVE_DOUBLE, &v), 0) << e.what;
+                    H5Aclose(a);
+                    H5Oclose(o);
+                } else {
+                    const hid_t d = H5Dopen2(h, e.dataset, H5P_DEFAULT);
+                    std::vector<double> v(std::size_t(H5Sget_simple_extent_npoints(H5Dget_space(d))));
+                    ASSERT_GE(H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), 0);
+                    v.back() *= 2;
+                    ASSERT_GE(H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), 0);
+                    H5Dclose(d);
+                }
+                H5Fclose(h);
+            }
+            hopper::io::AnalysisResult r;
+            std::string err;
+            EXPECT_FALSE(hopper::io::analyze_run(f, spec, r, err)) << e.what << (sealed ? " (sealed)" : " (unsealed)");
+            EXPECT_FALSE(err.empty()) << e.what;
+        }
     fs::remove_all(dir);
 }

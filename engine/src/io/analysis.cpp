@@ -263,7 +263,7 @@ bool analyze_run(const std::filesystem::path& run_h5, AnalysisSpec spec, Analysi
     double hc = 0;
     if (spec.z_profile <= 0) {
         if (!rd.read_attribute("/hopper", "cone_height_m", hc) || hc <= 0) {
-            err = run_h5.string() + ": no /hopper cone height in the run file: set analysis.z_profile";
+            err = run_h5.string() + ": no /hopper cone height in the run file (missing, or damaged: its checksum differs): set analysis.z_profile";
             return false;
         }
         spec.z_profile = hc;
