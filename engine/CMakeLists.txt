@@ -59,7 +59,9 @@ target_link_libraries(engine_scene PUBLIC engine PRIVATE tomlplusplus::tomlplusp
 # (HDF5 and VTK are found in the top-level CMakeLists.txt: the tests use VTK's readers too.)
 add_library(engine_io
   src/io/frame.cpp
-  src/io/h5.cpp
+  src/io/checkpoint_file.cpp
+  src/io/h5_common.cpp
+  src/io/run_file.cpp
   src/io/vtk.cpp
   src/io/analysis.cpp
   src/io/beds.cpp

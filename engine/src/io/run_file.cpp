@@ -1,5 +1,8 @@
+// The run file (run.h5, docs/output-format.md): written by RunFile on the writer thread, read by
+// RunReader (the analysis, the tests), and its XDMF sidecar.
 #include "hopper/io/h5.h"
 
+#include "h5_common.h"
 #include "hopper/hash.h"
 #include "hopper/io/files.h"
 
@@ -7,143 +10,21 @@
 
 #include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <fcntl.h>
-#include <fstream>
 #include <iomanip>
 #include <sstream>
-#include <csignal>
 #include <sys/wait.h>
 #include <unistd.h>
 
 namespace hopper::io {
 
+using namespace h5;
+
 namespace {
-
-/// Closes an HDF5 handle at the end of a scope.
-struct H {
-    hid_t id = -1;
-    herr_t (*close)(hid_t) = nullptr;
-    H(hid_t i, herr_t (*c)(hid_t)) : id(i), close(c) {}
-    ~H() { if (id >= 0 && close) close(id); }
-    H(const H&) = delete;
-    H& operator=(const H&) = delete;
-    operator hid_t() const { return id; }
-    bool ok() const { return id >= 0; }
-};
-
-/// Silences HDF5's own error printing (we report errors ourselves). Per thread: Debian's
-/// libhdf5 is built thread-safe, with an error stack per thread.
-void quiet() {
-    thread_local bool done = false;
-    if (!done) { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); done = true; }
-}
-
-hid_t lcpl_intermediate() {
-    static hid_t p = [] { hid_t l = H5Pcreate(H5P_LINK_CREATE); H5Pset_create_intermediate_group(l, 1); return l; }();
-    return p;
-}
-
-hid_t mem_type(Archive::Type t) {
-    switch (t) {
-        case Archive::Type::f64: return H5T_NATIVE_DOUBLE;
-        case Archive::Type::u64: return H5T_NATIVE_UINT64;
-        case Archive::Type::i64: return H5T_NATIVE_INT64;
-        case Archive::Type::u32: return H5T_NATIVE_UINT32;
-        case Archive::Type::u16: return H5T_NATIVE_UINT16;
-        case Archive::Type::u8: case Archive::Type::text: return H5T_NATIVE_UINT8;
-    }
-    return H5T_NATIVE_UINT8;
-}
-
-bool attr_string(hid_t obj, const char* name, const std::string& value) {
-    H type(H5Tcopy(H5T_C_S1), H5Tclose);
-    H5Tset_size(type, value.size() + 1);  // with its terminating NUL
-    H5Tset_cset(type, H5T_CSET_UTF8);
-    H space(H5Screate(H5S_SCALAR), H5Sclose);
-    if (H5Aexists(obj, name) > 0) H5Adelete(obj, name);
-    H a(H5Acreate2(obj, name, type, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
-    if (!a.ok()) return false;
-    return H5Awrite(a, type, value.c_str()) >= 0;
-}
-
-template <class T>
-bool attr_num(hid_t obj, const char* name, T value, hid_t type) {
-    H space(H5Screate(H5S_SCALAR), H5Sclose);
-    if (H5Aexists(obj, name) > 0) H5Adelete(obj, name);
-    H a(H5Acreate2(obj, name, type, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
-    return a.ok() && H5Awrite(a, type, &value) >= 0;
-}
-
-bool read_attr_double(hid_t obj, const char* name, double& out) {
-    if (H5Aexists(obj, name) <= 0) return false;
-    H a(H5Aopen(obj, name, H5P_DEFAULT), H5Aclose);
-    return a.ok() && H5Aread(a, H5T_NATIVE_DOUBLE, &out) >= 0;
-}
-
-bool read_attr_string(hid_t obj, const char* name, std::string& out) {
-    if (H5Aexists(obj, name) <= 0) return false;
-    H a(H5Aopen(obj, name, H5P_DEFAULT), H5Aclose);
-    H type(H5Aget_type(a), H5Tclose);
-    const std::size_t n = H5Tget_size(type);
-    if (H5Tget_class(type) != H5T_STRING || H5Tis_variable_str(type) > 0) return false;
-    std::string s(n, '\0');
-    if (H5Aread(a, type, s.data()) < 0) return false;  // the file's own type: no cset conversion
-    while (!s.empty() && s.back() == '\0') s.pop_back();
-    out = s;
-    return true;
-}
-
-/// A string dataset (fixed length, UTF-8), readable by h5py as bytes.
-bool write_string_dataset(hid_t loc, const std::string& name, const std::string& value) {
-    H type(H5Tcopy(H5T_C_S1), H5Tclose);
-    H5Tset_size(type, value.size() + 1);  // with its terminating NUL
-    H5Tset_cset(type, H5T_CSET_UTF8);
-    H space(H5Screate(H5S_SCALAR), H5Sclose);
-    if (H5Lexists(loc, name.c_str(), H5P_DEFAULT) > 0) H5Ldelete(loc, name.c_str(), H5P_DEFAULT);
-    H d(H5Dcreate2(loc, name.c_str(), type, space, lcpl_intermediate(), H5P_DEFAULT, H5P_DEFAULT), H5Dclose);
-    if (!d.ok()) return false;
-    return H5Dwrite(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, value.c_str()) >= 0;
-}
-
-/// A numeric dataset of rows x cols; chunked and compressed when `compress` and not empty.
-bool write_array(hid_t loc, const std::string& name, hid_t mtype, hid_t ftype, std::size_t rows, std::size_t cols,
-                 const void* data, bool compress) {
-    hsize_t dims[2] = {rows, cols};
-    const int rank = cols == 1 ? 1 : 2;
-    H space(H5Screate_simple(rank, dims, nullptr), H5Sclose);
-    H dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
-    if (compress && rows > 0) {
-        hsize_t chunk[2] = {std::min<hsize_t>(rows, 16384), cols};
-        H5Pset_chunk(dcpl, rank, chunk);
-        H5Pset_shuffle(dcpl);
-        H5Pset_deflate(dcpl, 4);
-    }
-    if (H5Lexists(loc, name.c_str(), H5P_DEFAULT) > 0) H5Ldelete(loc, name.c_str(), H5P_DEFAULT);
-    H d(H5Dcreate2(loc, name.c_str(), ftype, space, lcpl_intermediate(), dcpl, H5P_DEFAULT), H5Dclose);
-    if (!d.ok()) return false;
-    if (rows * cols == 0) return true;
-    return H5Dwrite(d, mtype, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) >= 0;
-}
-
-/// write_array and the checksum of the data as stored (FNV-1a of `bytes`: the memory type is
-/// the file's, little-endian), checked by read_dataset.
-bool write_array_summed(hid_t loc, const std::string& name, hid_t mtype, hid_t ftype, std::size_t rows,
-                        std::size_t cols, const void* data, std::size_t bytes) {
-    if (!write_array(loc, name, mtype, ftype, rows, cols, data, true)) return false;
-    H d(H5Dopen2(loc, name.c_str(), H5P_DEFAULT), H5Dclose);
-    return d.ok() && attr_num<unsigned long long>(d, "fnv1a", fnv1a(data, bytes), H5T_NATIVE_ULLONG);
-}
-
-bool fsync_path(const fs::path& p, bool dir) {
-    const int fd = ::open(p.c_str(), dir ? O_RDONLY | O_DIRECTORY : O_RDONLY);
-    if (fd < 0) return false;
-    const bool ok = ::fsync(fd) == 0;
-    ::close(fd);
-    return ok;
-}
 
 std::string group_name(std::size_t index) {
     std::ostringstream o;
@@ -224,208 +105,6 @@ std::vector<SnapshotInfo> read_index(hid_t file, std::string& bad) {
 }
 
 }  // namespace
-
-// ---- checkpoints ----------------------------------------------------------------------------
-
-namespace {
-// The whole file's checksum, in a 512-byte user block in front of the HDF5 data (which the
-// library skips): "<tag>fnv1a XXXXXXXXXXXXXXXX\n" over every byte after it. A damaged file is
-// refused before HDF5 parses it: the library's own reader can fail on damaged object headers
-// (a use-after-free in H5Aexists found by the fuzzer under ASan) or loop on a damaged count.
-constexpr std::size_t kUserBlock = 512;
-const char kCheckpointTag[] = "hopperdem-checkpoint fnv1a ";
-const char kRunTag[] = "hopperdem-run fnv1a ";
-/// A run file being written (or left by a kill): parsed, its datasets' checksums checked.
-const char kRunOpenTag[] = "hopperdem-run open\n";
-
-std::uint64_t hash_after_block(std::istream& in) {
-    in.clear();
-    in.seekg(std::streamoff(kUserBlock));
-    std::uint64_t h = kFnvOffset;
-    static thread_local char buf[1 << 16];
-    while (in) {
-        in.read(buf, sizeof buf);
-        h = fnv1a(buf, std::size_t(in.gcount()), h);
-    }
-    return h;
-}
-
-bool write_block_tag(const fs::path& f, const std::string& tag, std::string& err) {
-    std::fstream io(f, std::ios::in | std::ios::out | std::ios::binary);
-    if (!io) { err = "cannot reopen " + f.string(); return false; }
-    std::string block = tag;
-    block.resize(64, '\0');  // (the old tag's digits are overwritten)
-    io.seekp(0);
-    io.write(block.data(), std::streamsize(block.size()));
-    io.flush();
-    if (!io) { err = "cannot write the user block of " + f.string(); return false; }
-    return true;
-}
-
-bool seal_file(const fs::path& f, const char* tag, std::string& err) {
-    std::ifstream in(f, std::ios::binary);
-    if (!in) { err = "cannot reopen " + f.string(); return false; }
-    const std::uint64_t h = hash_after_block(in);
-    in.close();
-    char text[64];
-    std::snprintf(text, sizeof text, "%s%016llx\n", tag, (unsigned long long)h);
-    return write_block_tag(f, text, err);
-}
-
-enum class Seal { legacy, open, sealed, damaged };
-
-/// What a file's user block says: legacy (no user block: written before the seals; a
-/// checkpoint without one is taken as it is), open (a run file being written), sealed (the
-/// checksum holds), damaged (`why` says how).
-Seal read_seal(const fs::path& f, const char* tag, std::string& why) {
-    std::ifstream in(f, std::ios::binary);
-    char head[kUserBlock] = {};
-    in.read(head, sizeof head);
-    const bool has_block = in.gcount() == std::streamsize(kUserBlock);
-    char sig[8] = {};
-    in.read(sig, 8);
-    const bool hdf_at_512 = in.gcount() == 8 && std::memcmp(sig, "\x89HDF\r\n\x1a\n", 8) == 0;
-    const std::size_t tag_len = std::strlen(tag);
-    if (has_block && std::memcmp(head, tag, tag_len) == 0) {
-        char* end = nullptr;
-        const unsigned long long want = std::strtoull(head + tag_len, &end, 16);
-        if (end != head + tag_len + 16 || *end != '\n') { why = "its checksum is unreadable (damaged)"; return Seal::damaged; }
-        if (hash_after_block(in) != want) { why = "its checksum differs (the file is damaged or cut short)"; return Seal::damaged; }
-        return Seal::sealed;
-    }
-    if (has_block && tag == kRunTag && std::memcmp(head, kRunOpenTag, sizeof kRunOpenTag - 1) == 0) return Seal::open;
-    // Another of hopperdem's files (a run file given as a checkpoint): its format attribute says so.
-    if (has_block && hdf_at_512 && tag == kCheckpointTag &&
-        (std::memcmp(head, kRunTag, sizeof kRunTag - 1) == 0 || std::memcmp(head, kRunOpenTag, sizeof kRunOpenTag - 1) == 0))
-        return Seal::legacy;
-    // A user block without its tag is a damaged one; anything else (a file of the format's
-    // first versions, with the HDF5 signature at 0, or not HDF5 at all) is left to the library.
-    if (hdf_at_512) { why = "its user block holds no checksum (damaged)"; return Seal::damaged; }
-    return Seal::legacy;
-}
-
-/// "" when a checkpoint's checksum holds (or it has none: written before session 8), else why not.
-std::string check_seal(const fs::path& f) {
-    std::string why;
-    return read_seal(f, kCheckpointTag, why) == Seal::damaged ? why : "";
-}
-
-}  // namespace
-
-bool write_checkpoint(const Archive& ar, const fs::path& path, std::string& err) {
-    quiet();
-    const fs::path tmp = path.string() + ".tmp";
-    {
-        H fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
-        H5Pset_userblock(fcpl, kUserBlock);
-        H f(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose);
-        if (!f.ok()) { err = "cannot create " + tmp.string(); return false; }
-        attr_string(f, "format", "hopperdem-checkpoint");
-        attr_num<int>(f, "format_version", 1, H5T_NATIVE_INT);
-        for (const auto& [name, e] : ar.entries()) {
-            const hid_t t = mem_type(e.type);
-            if (!write_array(f, name, t, t, e.rows, e.cols, e.bytes.data(), false)) {
-                err = "cannot write entry " + name + " to " + tmp.string();
-                return false;
-            }
-            H d(H5Dopen2(f, name.c_str(), H5P_DEFAULT), H5Dclose);
-            attr_num<int>(d, "archive_type", int(e.type), H5T_NATIVE_INT);
-            attr_num<unsigned long long>(d, "rows", e.rows, H5T_NATIVE_ULLONG);
-            // The entry's bytes' FNV-1a: a flipped bit is refused on reading, never resumed.
-            attr_num<unsigned long long>(d, "fnv1a", fnv1a(e.bytes.data(), e.bytes.size()), H5T_NATIVE_ULLONG);
-        }
-        // "complete" last: a file without it was cut short (never renamed into place anyway).
-        attr_num<int>(f, "complete", 1, H5T_NATIVE_INT);
-        if (H5Fflush(f, H5F_SCOPE_GLOBAL) < 0) { err = "cannot flush " + tmp.string(); return false; }
-    }
-    if (!seal_file(tmp, kCheckpointTag, err)) return false;
-    if (!fsync_path(tmp, false)) { err = "cannot fsync " + tmp.string(); return false; }
-    std::error_code ec;
-    fs::rename(tmp, path, ec);
-    if (ec) { err = "cannot rename " + tmp.string() + ": " + ec.message(); return false; }
-    fsync_path(path.parent_path().empty() ? fs::path(".") : path.parent_path(), true);
-    return true;
-}
-
-namespace {
-struct VisitCtx {
-    Archive* ar;
-    std::string err;
-    std::uintmax_t file_bytes = 0;  ///< the entries are stored whole (no compression): none is larger
-};
-herr_t visit_entry_unguarded(hid_t obj, const char* name, const H5O_info_t* info, VisitCtx* ctx);
-// HDF5 calls this from C: nothing may be thrown through it (a damaged file's sizes, say).
-herr_t visit_entry(hid_t obj, const char* name, const H5O_info_t* info, void* data) {
-    auto* ctx = static_cast<VisitCtx*>(data);
-    try {
-        return visit_entry_unguarded(obj, name, info, ctx);
-    } catch (const std::exception& e) {
-        ctx->err = std::string("cannot read entry ") + name + " (" + e.what() + ")";
-        return -1;
-    }
-}
-herr_t visit_entry_unguarded(hid_t obj, const char* name, const H5O_info_t* info, VisitCtx* ctx) {
-    if (info->type != H5O_TYPE_DATASET) return 0;
-    H d(H5Dopen2(obj, name, H5P_DEFAULT), H5Dclose);
-    int type = -1;
-    if (H5Aexists(d, "archive_type") <= 0) return 0;
-    {
-        H a(H5Aopen(d, "archive_type", H5P_DEFAULT), H5Aclose);
-        H5Aread(a, H5T_NATIVE_INT, &type);
-    }
-    if (type < 0 || type > int(Archive::Type::text)) { ctx->err = std::string("bad type of entry ") + name; return -1; }
-    const auto t = Archive::Type(type);
-    H space(H5Dget_space(d), H5Sclose);
-    hsize_t dims[2] = {0, 1};
-    const int rank = H5Sget_simple_extent_ndims(space);
-    H5Sget_simple_extent_dims(space, dims, nullptr);
-    const std::size_t rows = dims[0], cols = rank == 2 ? dims[1] : 1;
-    if (rank < 1 || rank > 2 || (cols && rows > ctx->file_bytes / cols / Archive::type_size(t))) {
-        ctx->err = std::string("entry ") + name + " claims more data than the file holds (the file is damaged)";
-        return -1;
-    }
-    std::vector<unsigned char> bytes(rows * cols * Archive::type_size(t));
-    if (!bytes.empty() && H5Dread(d, mem_type(t), H5S_ALL, H5S_ALL, H5P_DEFAULT, bytes.data()) < 0) {
-        ctx->err = std::string("cannot read entry ") + name;
-        return -1;
-    }
-    if (H5Aexists(d, "fnv1a") > 0) {  // (checkpoints written before session 8 have none)
-        unsigned long long want = 0;
-        H a(H5Aopen(d, "fnv1a", H5P_DEFAULT), H5Aclose);
-        if (H5Aread(a, H5T_NATIVE_ULLONG, &want) < 0 || want != fnv1a(bytes.data(), bytes.size())) {
-            ctx->err = std::string("entry ") + name + " is corrupted (its checksum differs)";
-            return -1;
-        }
-    }
-    ctx->ar->put_raw(name, t, rows, cols, bytes.data());
-    return 0;
-}
-}  // namespace
-
-bool read_checkpoint(const fs::path& path, Archive& ar, std::string& err) {
-    quiet();
-    if (!fs::exists(path)) { err = "no checkpoint at " + path.string(); return false; }
-    if (const std::string bad = check_seal(path); !bad.empty()) {
-        err = path.string() + " cannot be used: " + bad;
-        return false;
-    }
-    H f(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
-    if (!f.ok()) { err = path.string() + " is not a readable HDF5 file"; return false; }
-    std::string format;
-    double complete = 0;
-    if (!read_attr_string(f, "format", format) || format != "hopperdem-checkpoint") {
-        err = path.string() + " is not a hopperdem checkpoint";
-        return false;
-    }
-    if (!read_attr_double(f, "complete", complete) || complete != 1) { err = path.string() + " is incomplete"; return false; }
-    std::error_code ec;
-    VisitCtx ctx{&ar, {}, fs::file_size(path, ec)};
-    if (H5Ovisit(f, H5_INDEX_NAME, H5_ITER_INC, visit_entry, &ctx) < 0) {
-        err = path.string() + ": " + (ctx.err.empty() ? "cannot read" : ctx.err);
-        return false;
-    }
-    return true;
-}
 
 // ---- the run file ---------------------------------------------------------------------------
 
