@@ -43,6 +43,7 @@ if(HOPPER_BUILD_GUI)
   set(HOPPER_GUI_CORE_SOURCES
     ${CMAKE_CURRENT_SOURCE_DIR}/gui/engine_thread.cpp
     ${CMAKE_CURRENT_SOURCE_DIR}/gui/script.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/gui/timeline.cpp
     CACHE INTERNAL "")
   add_library(gui_core STATIC ${HOPPER_GUI_CORE_SOURCES})
   target_include_directories(gui_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

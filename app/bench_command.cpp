@@ -131,7 +131,7 @@ int bench_scene(const BenchOptions& opt) {
     namespace fs = std::filesystem;
     const hopper::io::BedCache cache(opt.cache_dir.empty() ? fs::path() : fs::path(opt.cache_dir));
     const std::string scene_text = hopper::io::read_text_file(opt.scene);
-    const std::string key = hopper::io::bed_key(scene_text, opt.sets, -1, {"simulation.skin"});
+    const std::string key = hopper::io::bed_key(scene_text, hopper::canonical_sets(scene_text, opt.sets), -1, {"simulation.skin"});
     const std::string stem = fs::path(opt.scene).stem().string();
     bool loaded_bed = false;
     if (!opt.cache_dir.empty() && !opt.refill) {

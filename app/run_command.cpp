@@ -834,7 +834,7 @@ int run_scene(const RunOptions& opt_in) {
         return 2;
     }
     const hopper::io::BedCache cache(opt.bed_cache_dir.empty() ? hopper::io::BedCache::default_dir() : fs::path(opt.bed_cache_dir));
-    const std::string key = hopper::io::bed_key(scene_text, opt.sets, setup.run->sim().threads());
+    const std::string key = hopper::io::bed_key(scene_text, hopper::canonical_sets(scene_text, opt.sets), setup.run->sim().threads());
     const std::string stem = fs::path(opt.scene).stem().string();
     hopper::Archive bed;
     std::string bed_from;

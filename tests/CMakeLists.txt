@@ -31,7 +31,7 @@ target_link_libraries(test_sweep PRIVATE nlohmann_json::nlohmann_json)
 add_dependencies(test_sweep hopperdem)
 # Settled beds: --save-bed / --bed to the same bits, the bed cache and its bound, the study's shared beds.
 hopper_test(test_beds)
-target_link_libraries(test_beds PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(test_beds PRIVATE engine_io nlohmann_json::nlohmann_json)
 add_dependencies(test_beds hopperdem)
 # The fuzzer: mutated scenes, --set values, study files and checkpoints (issue 19).
 hopper_test(test_fuzz)

@@ -4,6 +4,10 @@
 // bad beds are refused with exit 2; the error-vs-time study discharges the reference's own bed.
 #include "subprocess.h"
 
+#include "hopper/io/beds.h"
+#include "hopper/io/files.h"
+#include "hopper/scene.h"
+
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -82,8 +86,11 @@ TEST(Beds, CacheLoadsWhatWasFilledBeforeWithinItsBound) {
               0)
         << out;
     EXPECT_EQ(summary(d / "b").value("bed_from", ""), summary(d / "a").value("bed_saved", "x")) << "loaded from the cache";
-    ASSERT_EQ(run("run " + kScene + " --bed-cache --out " + (d / "c").string() + kShort + " --set psd.sigma_over_mu=0.2", &out, env), 0) << out;
+    ASSERT_EQ(run("run " + kScene + " --bed-cache --out " + (d / "c").string() + kShort + " --set psd.sigma_over_mu=0.15", &out, env), 0) << out;
     EXPECT_FALSE(summary(d / "c").contains("bed_from")) << "another PSD is another bed";
+    // ci-small's own sigma/mu (0.2) restated: the same scene, the same bed.
+    ASSERT_EQ(run("run " + kScene + " --bed-cache --out " + (d / "f").string() + kShort + " --set psd.sigma_over_mu=0.2", &out, env), 0) << out;
+    EXPECT_EQ(summary(d / "f").value("bed_from", ""), summary(d / "a").value("bed_saved", "x")) << "the scene's own value restated";
     ASSERT_EQ(run("cache list", &out, env), 0);
     EXPECT_NE(out.find("2 beds"), std::string::npos) << out;
     // A bound below one bed: storing a new one removes the others (the new one stays).
@@ -146,4 +153,20 @@ TEST(Beds, StudyRungsDischargeTheReferenceBed) {
     ss << csv.rdbuf();
     EXPECT_NE(ss.str().find("dt 2x,dt,1,"), std::string::npos) << ss.str();
     EXPECT_EQ(ss.str().find("nan"), std::string::npos) << ss.str();
+}
+
+// The bed cache's key takes the overrides as they change the scene: the same scene by another
+// list (an override restating the scene's value, an earlier value overridden, another order)
+// is the same key, so that a refill back to a width already seen finds its bed (issue 20).
+TEST(Beds, KeysOfTheSameSceneByOtherOverridesAgree) {
+    const std::string text = hopper::io::read_text_file(std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/watch.toml");
+    ASSERT_FALSE(text.empty());
+    auto key = [&](const std::vector<std::string>& sets) { return hopper::io::bed_key(text, hopper::canonical_sets(text, sets), 1); };
+    const std::string plain = key({});
+    EXPECT_EQ(key({"psd.sigma_over_mu=0.3"}), plain);                               // the scene's own value
+    EXPECT_EQ(key({"psd.sigma_over_mu=0.5", "psd.sigma_over_mu=0.3"}), plain);      // back to it
+    EXPECT_EQ(key({"output.vtk=false"}), plain);                                    // does not shape the bed
+    EXPECT_NE(key({"psd.sigma_over_mu=0.5"}), plain);
+    EXPECT_EQ(key({"psd.sigma_over_mu=0.5", "fill.bed_height=0.05"}), key({"fill.bed_height=0.05", "psd.sigma_over_mu=0.5"}));
+    EXPECT_EQ(key({"psd.sigma_over_mu=0.50"}), key({"psd.sigma_over_mu=0.5"}));
 }

@@ -3,6 +3,7 @@
 // itself under Xvfb (a scripted run on ci-small whose screenshot shows particles and plots).
 #include "gui/engine_thread.h"
 #include "gui/script.h"
+#include "gui/timeline.h"
 #include "gui/triple_buffer.h"
 #include "render/image_io.h"
 
@@ -531,10 +532,60 @@ TEST(GuiXvfb, ScriptedRunShowsParticlesAndPlots) {
         }
     EXPECT_GT(curve, 150u) << "no discharge curve in the plot panel";
     EXPECT_NE(out.find("frames drawn"), std::string::npos);
+    // The session's timeline (docs/gui.md; its figures printed, not asserted as timings).
+    EXPECT_NE(out.find("hopperdem gui: fill 1 ("), std::string::npos) << out;
+    EXPECT_NE(out.find("after its start (filled)"), std::string::npos) << out;
     if (ffmpeg) {  // the movie of every frame drawn while recording, with the writer of `hopperdem render`
         const std::string probe = hoptest::capture("ffprobe -v error -select_streams v:0 -count_frames -show_entries "
                                                    "stream=nb_read_frames,width,height -of csv=p=0 " + movie.string());
         EXPECT_EQ(probe.rfind("1280,720,", 0), 0u) << probe;
         EXPECT_GT(std::atoi(probe.c_str() + 9), 2) << probe;
     }
+}
+
+// The session's timeline (printed at exit, docs/gui.md): each fill's settle (filled or from the
+// bed cache), its discharge from the opening to the end, the frames drawn meanwhile and the
+// engine's speed over it, from the frames the engine publishes.
+TEST(Timeline, SettleDischargeFramesAndEngineSpeedOfEachFill) {
+    using hopperapp::EngineFrame;
+    hopperapp::SessionTimeline tl;
+    EngineFrame f;
+    f.info.hopper = true;
+    f.info.run_id = 1;
+    f.info.label = "sigma/mu 0.3";
+    tl.observe(f, 1.0, true);
+    f.info.settled = true;
+    f.info.particles = 9000;
+    tl.observe(f, 13.0, true);
+    f.info.outlet_open = true;
+    f.info.total_step_seconds = 10;
+    f.info.total_particle_steps = 1e8;
+    f.snap.time = 0.5;
+    tl.observe(f, 14.0, true);
+    for (int k = 0; k < 30; ++k) tl.observe(f, 14.0 + k, k % 2 == 0);  // 15 frames drawn in 30 s
+    f.info.state = "done";
+    f.info.total_step_seconds = 40;
+    f.info.total_particle_steps = 7e8;
+    f.snap.time = 2.5;
+    tl.observe(f, 74.0, true);
+    f.info = {};
+    f.info.hopper = true;
+    f.info.run_id = 2;
+    f.info.label = "sigma/mu 0.5";
+    f.info.settled = true;
+    f.info.from_cache = true;
+    tl.observe(f, 80.0, true);
+    ASSERT_EQ(tl.fills().size(), 2u);
+    const auto& a = tl.fills()[0];
+    EXPECT_DOUBLE_EQ(a.settled - a.start, 12.0);
+    EXPECT_DOUBLE_EQ(a.done - a.opened, 60.0);
+    EXPECT_EQ(a.frames_discharge, 1u + 15u + 1u);
+    EXPECT_FALSE(a.from_cache);
+    EXPECT_TRUE(tl.fills()[1].from_cache);
+    const auto lines = tl.report();
+    ASSERT_EQ(lines.size(), 2u);
+    EXPECT_NE(lines[0].find("settled 12.0 s after its start (filled), 9000 particles; discharge 60.0 s wall for 2.000 s simulated"),
+              std::string::npos) << lines[0];
+    EXPECT_NE(lines[0].find("engine 50.0 ns per particle-step"), std::string::npos) << lines[0];  // 30 s / 6e8
+    EXPECT_NE(lines[1].find("(from the bed cache)"), std::string::npos) << lines[1];
 }

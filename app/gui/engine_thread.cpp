@@ -159,6 +159,7 @@ bool EngineThread::refill() {
         setup_->sim().refresh_forces();
     }
     ++run_id_;
+    from_cache_ = from_cache;
     recorded_done_ = false;
     failed_.clear();
     pending_.clear();
@@ -335,6 +336,7 @@ void EngineThread::publish(bool force) {
     in.total_particle_steps = total_ps_;
     in.run_id = run_id_;
     in.label = fill_label();
+    in.from_cache = from_cache_;
     in.series_ke.clear();
     if (hop) {
         for (const auto& smp : hop->series()) in.series_ke.push_back(float(smp.kinetic));

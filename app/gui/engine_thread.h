@@ -121,6 +121,7 @@ struct EngineInfo {
     hopper::TimeStepInfo dt;            ///< dt in use and the critical time steps of the particles present
     int run_id = 0;                     ///< counts refills
     std::string label;                  ///< of the current fill
+    bool from_cache = false;            ///< the current fill's bed was loaded from the bed cache
     bool hopper = false;
     bool settled = false, outlet_open = false, auto_open = false;
     std::vector<float> series_ke;       ///< kinetic energy beside Snapshot::series_t (unit: J)
@@ -234,6 +235,7 @@ private:
     bool auto_open_ = false;
     ColourField field_ = ColourField::speed;
     int run_id_ = 0;
+    bool from_cache_ = false;  ///< the current fill's bed came from the bed cache
     bool recorded_done_ = false;
     bool bed_stored_ = false;    ///< this fill's settled bed is in the cache (or came from it, or is not to be stored)
     bool live_changed_ = false;  ///< a live change during this fill: its bed is not the scene's, so it is not stored

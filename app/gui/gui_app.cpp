@@ -302,11 +302,11 @@ bool GuiApp::start_engine() {
         const std::string name = ui_scene_.name;
         eo.find_bed = [cache, scene_text, stem](const std::vector<std::string>& sets, int threads, hopper::Archive& bed) {
             std::string why;
-            return cache->find(stem, hopper::io::bed_key(scene_text, sets, threads), bed, why);
+            return cache->find(stem, hopper::io::bed_key(scene_text, hopper::canonical_sets(scene_text, sets), threads), bed, why);
         };
         eo.store_bed = [cache, scene_text, stem, name](const std::vector<std::string>& sets, int threads, hopper::Archive&& bed) {
             std::string err;
-            if (!cache->store(stem, hopper::io::bed_key(scene_text, sets, threads), name, std::move(bed), err))
+            if (!cache->store(stem, hopper::io::bed_key(scene_text, hopper::canonical_sets(scene_text, sets), threads), name, std::move(bed), err))
                 std::fprintf(stderr, "gui: the settled bed could not be cached (%s)\n", err.c_str());
         };
     }
@@ -459,6 +459,7 @@ void GuiApp::loop() {
         script_.run_due(glfwGetTime(), c, *this);
         const bool need = fresh || ui_frames_ > 0 || view_changed_ || recorder_.shots_pending() || quit_ || profile_;
         if (!need) {
+            timeline_.observe(fr, glfwGetTime(), false);
             ++frames_skipped_;
             glfwWaitEventsTimeout(0.25);  // a snapshot, an input event or a quarter second
             continue;
@@ -468,6 +469,7 @@ void GuiApp::loop() {
         if (ui_now) last_ui_ = tu;
         if (ui_frames_ > 0) --ui_frames_;
         present(fr, sz.width, sz.height, ui_now);
+        timeline_.observe(fr, glfwGetTime(), true);
         // A software renderer draws on the engine's cores: while the engine falls short of its
         // target (or runs flat out) the frames are held to 15 per second, so that the cores go
         // to the engine (the status line says "engine-bound"; docs/gui.md).
@@ -497,6 +499,7 @@ void GuiApp::report_and_close() {
         std::fprintf(stderr, "hopperdem gui: per frame: interface %.1f ms, scene %.1f ms, interface layer %.1f ms (redrawn in %zu of %zu frames), swap %.1f ms%s\n",
                      1e3 * prof_[0] / double(frames_drawn_), 1e3 * prof_[1] / double(frames_drawn_), 1e3 * prof_[2] / double(frames_drawn_),
                      ui_renders_, frames_drawn_, 1e3 * prof_[3] / double(frames_drawn_), profile_ ? " (HOPPER_GUI_PROFILE: glFinish after each)" : "");
+    for (const std::string& line : timeline_.report()) std::fprintf(stderr, "%s\n", line.c_str());
     frame_now_ = nullptr;
     ui_layer_.reset();
     imgui_gl_.reset();
@@ -510,9 +513,9 @@ void GuiApp::report_and_close() {
 int run_gui(const GuiOptions& in) {
     GuiOptions opt = in;
     if (opt.scene.empty()) {
-        opt.scene = "assets/scenes/lab.toml";
+        opt.scene = "assets/scenes/watch.toml";  // the default for watching (docs/gui.md)
 #ifdef HOPPER_SOURCE_DIR
-        if (!fs::exists(opt.scene)) opt.scene = std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/lab.toml";
+        if (!fs::exists(opt.scene)) opt.scene = std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/watch.toml";
 #endif
     }
     int w = 0, h = 0;
@@ -542,7 +545,7 @@ int run_gui(const GuiOptions& in) {
 std::function<int()> add_gui_command(CLI::App& app) {
     auto opt = std::make_shared<GuiOptions>();
     auto* cmd = app.add_subcommand("gui", "Open the interactive window: change parameters, refill, open the outlet, watch and compare discharges");
-    cmd->add_option("scene", opt->scene, "Scene file (TOML); default assets/scenes/lab.toml");
+    cmd->add_option("scene", opt->scene, "Scene file (TOML); default assets/scenes/watch.toml (the seed's hopper, about 10,000 particles)");
     cmd->add_option("--set", opt->sets, "Override a scene key: --set key=value (repeatable); checked like the file")->take_all();
     cmd->add_option("--threads", opt->threads, "Engine threads (default: the scene's; one fewer when llvmpipe draws on a small machine)");
     cmd->add_option("--script", opt->script, "Timed actions (set, refill, open, screenshot, quit ...): see docs/gui.md");

@@ -13,6 +13,7 @@
 #include "gui/psd_histogram.h"
 #include "gui/recorder.h"
 #include "gui/script.h"
+#include "gui/timeline.h"
 #include "gui/ui_layer.h"
 #include "render/frame.h"
 #include "render/glfw_context.h"
@@ -146,6 +147,7 @@ private:
     std::size_t fps_frames_ = 0;
     std::string renderer_name_;
     bool software_renderer_ = false;  ///< llvmpipe or softpipe: frames compete with the engine for the cores
+    SessionTimeline timeline_;  ///< each fill's settle, discharge, frame rate and engine speed (printed at exit)
     PsdHistogram psd_;  ///< of the particles present (recomputed when the snapshot changes)
     std::vector<LadderRow> ladder_ = load_ladder();
 };

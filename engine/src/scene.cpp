@@ -1,11 +1,13 @@
 #include "hopper/scene.h"
 
 #include "hopper/io/files.h"
+#include "hopper/params.h"
 
 #include <Eigen/Geometry>
 #include <toml++/toml.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -276,6 +278,36 @@ std::variant<Scene, SceneError> load_scene(const std::string& path, const std::v
 std::variant<Scene, SceneError> load_scene_text(const std::string& text, const std::string& name,
                                                 const std::vector<std::string>& sets) {
     return load_impl(text, name, sets);
+}
+
+std::vector<std::string> canonical_sets(const std::string& scene_text, const std::vector<std::string>& sets) {
+    std::map<std::string, std::string> last;  // key -> its last assignment
+    std::vector<std::string> odd;             // lines without '=': kept for the loader to refuse
+    for (const auto& s : sets) {
+        const auto eq = s.find('=');
+        if (eq == std::string::npos) { odd.push_back(s); continue; }
+        std::string k = s.substr(0, eq);
+        while (!k.empty() && std::isspace(static_cast<unsigned char>(k.back()))) k.pop_back();
+        while (!k.empty() && std::isspace(static_cast<unsigned char>(k.front()))) k.erase(k.begin());
+        last[k] = s;
+    }
+    const auto base = load_scene_text(scene_text, "canonical", {});
+    std::vector<std::string> out;
+    for (const auto& [k, s] : last) {
+        std::string slot;
+        const ParamSpec* p = find_param(k, &slot);
+        if (p && p->read && std::holds_alternative<Scene>(base)) {
+            const auto with = load_scene_text(scene_text, "canonical", {s});
+            if (std::holds_alternative<Scene>(with)) {
+                const auto a = p->read(std::get<Scene>(base), slot), b = p->read(std::get<Scene>(with), slot);
+                if (a && b && format_value(*a) == format_value(*b)) continue;  // the scene's own value
+                if (b) { out.push_back(k + "=" + format_value(*b)); continue; }   // as the scene reads it ("0.50": "0.5")
+            }
+        }
+        out.push_back(s);
+    }
+    out.insert(out.end(), odd.begin(), odd.end());
+    return out;
 }
 
 std::optional<SceneError> build_model(const Scene& scene, Model& model, Particles& particles) {

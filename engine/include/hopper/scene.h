@@ -103,6 +103,13 @@ std::variant<Scene, SceneError> load_scene(const std::string& path,
 std::variant<Scene, SceneError> load_scene_text(const std::string& text, const std::string& name,
                                                 const std::vector<std::string>& sets = {});
 
+/// The overrides as they change a scene: the last assignment of each key, in key order, without
+/// those that leave the key at the scene's own value (`psd.sigma_over_mu=0.3` on a scene of
+/// 0.3). Two override lists that give the same scene give the same list (the bed cache's keys:
+/// a refill back to a width already seen finds its bed). Lines that do not load are kept as
+/// they are (the loader refuses them).
+std::vector<std::string> canonical_sets(const std::string& scene_text, const std::vector<std::string>& sets);
+
 /// Builds the model and the explicit particles. Returns an error message for inconsistent
 /// scenes (unknown material name, bad STL file, ...).
 std::optional<SceneError> build_model(const Scene& scene, Model& model, Particles& particles);
