@@ -490,7 +490,7 @@ TEST(GuiXvfb, ScriptedRunShowsParticlesAndPlots) {
                           << (ffmpeg ? "now stop-record\n" : "") << "now quit\n";
     std::string out;
     const int rc = hoptest::run_hopperdem("gui " + kCiSmall + " --script " + script.string() + " --layout-out " + layout.string() +
-                                              " --size 1280x720 --threads 1",
+                                              " --size 1280x720 --threads 1 --no-bed-cache",
                                           &out);
     ASSERT_EQ(rc, 0) << out;
     int W = 0, H = 0;
