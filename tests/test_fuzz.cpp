@@ -411,6 +411,15 @@ TEST(Fuzz, DamagedStlMeshesNeverThrow) {
 // before HDF5 parses it, and one that reads must give the good file's numbers. A file without
 // the seal (a run killed with SIGKILL) is parsed: the per-dataset checksums refuse flipped data.
 namespace {
+/// A sealed run file's bytes as a run still writing it (or killed) leaves them: the user block
+/// says "hopperdem-run open" (docs/output-format.md).
+std::string as_open(std::string b) {
+    const std::string open_tag = "hopperdem-run open\n";
+    std::fill(b.begin(), b.begin() + 64, '\0');
+    std::copy(open_tag.begin(), open_tag.end(), b.begin());
+    return b;
+}
+
 fs::path make_run_file(const fs::path& dir) {
     auto loaded = hopper::load_scene(std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/ci-small.toml",
                                      {"fill.bed_height=0", "fill.count=300"});
@@ -460,11 +469,8 @@ TEST(Fuzz, DamagedRunFilesAreRefusedOrReadWhole) {
     ASSERT_GT(want.snapshots, 0u);
     const std::string sealed = slurp(good);
     // The same file without its seal: what a run killed mid-way leaves.
-    std::string unsealed = sealed;
-    ASSERT_EQ(unsealed.compare(0, 20, "hopperdem-run fnv1a "), 0) << "the run file is not sealed";
-    const std::string open_tag = "hopperdem-run open\n";  // (docs/output-format.md)
-    std::fill(unsealed.begin(), unsealed.begin() + 64, '\0');
-    std::copy(open_tag.begin(), open_tag.end(), unsealed.begin());
+    ASSERT_EQ(sealed.compare(0, 20, "hopperdem-run fnv1a "), 0) << "the run file is not sealed";
+    const std::string unsealed = as_open(sealed);
     std::mt19937_64 rng(23);
     long refused = 0, same = 0, read_other = 0, library_crashes = 0, library_hangs = 0;
     const int cases = 800;
@@ -517,10 +523,7 @@ TEST(Fuzz, UnsealedRunFileProbeSurvivesALibraryCrashOrHang) {
     fs::remove_all(dir);
     fs::create_directories(dir);
     const fs::path good = make_run_file(dir);
-    std::string b = slurp(good);
-    const std::string open_tag = "hopperdem-run open\n";
-    std::fill(b.begin(), b.begin() + 64, '\0');
-    std::copy(open_tag.begin(), open_tag.end(), b.begin());
+    const std::string b = as_open(slurp(good));
     const fs::path f = dir / "open.h5";
     std::ofstream(f, std::ios::binary | std::ios::trunc) << b;
     EXPECT_EQ(hopper::io::RunReader::probe(f), "");  // the intact open file reads whole
@@ -570,12 +573,7 @@ TEST(Fuzz, RunFileRegressionCases) {
     for (const auto& e : edits)
         for (bool sealed : {true, false}) {
             const fs::path f = dir / "edited.h5";
-            std::string b = bytes;
-            if (!sealed) {
-                const std::string open_tag = "hopperdem-run open\n";
-                std::fill(b.begin(), b.begin() + 64, '\0');
-                std::copy(open_tag.begin(), open_tag.end(), b.begin());
-            }
+            const std::string b = sealed ? bytes : as_open(bytes);
             std::ofstream(f, std::ios::binary | std::ios::trunc) << b;
             {
                 const hid_t h = H5Fopen(f.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);

@@ -118,7 +118,6 @@ void RunFile::close() {
         std::string err;
         if (user_block_) seal_file(path_, kRunTag, err);  // (unsealed, the file is still read: as a killed run's)
     }
-    file_ = -1;
 }
 
 bool RunFile::create(const fs::path& path, const RunMeta& meta, std::string& err) {
