@@ -118,8 +118,11 @@ int analyze_command(const AnalyzeOptions& opt) {
     hopper::io::RunReader rd;
     std::string err;
     if (!rd.open(h5, err)) {
+        const bool damaged = err.find("damaged") != std::string::npos;
         std::cerr << "error: hopperdem analyze " << opt.dir << ": " << err
-                  << ". Fix: name the --out directory of a hopperdem run with output.snapshots = true\n";
+                  << (damaged ? ". Fix: run the scene again into a new --out (the file cannot be repaired; a checkpoint.h5 beside it "
+                                "resumes the run, not the snapshots before it)\n"
+                              : ". Fix: name the --out directory of a hopperdem run with output.snapshots = true\n");
         return 2;
     }
     std::string text, sets, name;
