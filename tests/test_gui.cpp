@@ -250,25 +250,25 @@ TEST(EngineThread, RefillLoadsTheBedSettledBefore) {
         int stores = 0, finds = 0, hits = 0;
     };
     auto cache = std::make_shared<Cache>();
-    auto key = [](const std::vector<std::string>& sets, int threads) {
-        std::string k = std::to_string(threads);
+    auto key = [](const std::string& scene, const std::vector<std::string>& sets, int threads) {
+        std::string k = scene + "|" + std::to_string(threads);
         for (const auto& s : sets) k += "|" + s;
         return k;
     };
     EngineOptions o = small_options();
-    o.find_bed = [cache, key](const std::vector<std::string>& sets, int threads, hopper::Archive& bed) {
+    o.find_bed = [cache, key](const std::string& scene, const std::vector<std::string>& sets, int threads, hopper::Archive& bed) {
         std::lock_guard lk(cache->m);
         ++cache->finds;
-        auto it = cache->beds.find(key(sets, threads));
+        auto it = cache->beds.find(key(scene, sets, threads));
         if (it == cache->beds.end()) return false;
         ++cache->hits;
         bed = it->second;
         return true;
     };
-    o.store_bed = [cache, key](const std::vector<std::string>& sets, int threads, hopper::Archive&& bed) {
+    o.store_bed = [cache, key](const std::string& scene, const std::vector<std::string>& sets, int threads, hopper::Archive&& bed) {
         std::lock_guard lk(cache->m);
         ++cache->stores;
-        cache->beds[key(sets, threads)] = std::move(bed);
+        cache->beds[key(scene, sets, threads)] = std::move(bed);
     };
     auto e = make_engine(o);
     ASSERT_TRUE(e);
@@ -304,6 +304,65 @@ TEST(EngineThread, RefillLoadsTheBedSettledBefore) {
     std::lock_guard lk(cache->m);
     EXPECT_EQ(cache->stores, 1) << "a fill with a live change is not the scene's bed";
     EXPECT_EQ(cache->finds, 3);
+}
+
+// The scene menu (docs/gui.md): another scene file is loaded with its own values (the changes
+// made to the last one dropped) and filled; a scene that does not load is refused with its
+// reason, and the run in progress goes on; the finished discharges stay, labelled by scene.
+TEST(EngineThread, SceneMenuLoadsAnotherSceneAndRefusesABadOne) {
+    const std::string two = std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/two-spheres.toml";
+    const fs::path bad = fs::temp_directory_path() / "hopper_gui_bad_scene.toml";
+    {
+        std::ofstream f(bad);
+        f << "[simulation]\ndt = -1\n";
+    }
+    EngineOptions o = small_options();
+    o.sets = {"psd.sigma_over_mu=0.25"};
+    auto e = make_engine(o);
+    ASSERT_TRUE(e);
+    e->start();
+    ASSERT_TRUE(wait_for(*e, [](const EngineFrame& f) { return f.info.settled; }, 300));
+    e->frames().acquire();
+    const std::size_t n_small = e->frames().front().info.particles;
+    EXPECT_EQ(e->frames().front().info.scene, kCiSmall);
+    EXPECT_EQ(e->frames().front().info.label, "sigma/mu = 0.25");
+    // A bad scene: refused, the hopper run stays.
+    const auto r1 = e->post(Command::scene(bad.string()));
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= r1; }));
+    e->frames().acquire();
+    {
+        const auto& f = e->frames().front();
+        EXPECT_TRUE(f.info.message_error);
+        EXPECT_NE(f.info.message.find("simulation.dt"), std::string::npos) << f.info.message;
+        EXPECT_EQ(f.info.scene, kCiSmall);
+        EXPECT_EQ(f.info.particles, n_small);
+        EXPECT_TRUE(f.info.hopper);
+    }
+    // Another scene: its own particles, no hopper, no PSD override carried over.
+    const auto r2 = e->post(Command::scene(two));
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= r2; }));
+    e->frames().acquire();
+    {
+        const auto& f = e->frames().front();
+        EXPECT_EQ(f.info.scene, two);
+        EXPECT_FALSE(f.info.hopper);
+        EXPECT_EQ(f.info.particles, 2u);
+        EXPECT_FALSE(f.info.message_error) << f.info.message;
+    }
+    // And back: the hopper scene with its own width (the 0.25 override is gone), labelled by name.
+    const auto r3 = e->post(Command::scene(kCiSmall));
+    ASSERT_TRUE(wait_for(*e, [&](const EngineFrame& f) { return f.info.applied_seq >= r3; }));
+    e->frames().acquire();
+    {
+        const auto& f = e->frames().front();
+        EXPECT_EQ(f.info.scene, kCiSmall);
+        EXPECT_TRUE(f.info.hopper);
+        EXPECT_EQ(f.info.label.find("ci-small: sigma/mu = "), 0u) << f.info.label;
+        EXPECT_EQ(f.info.label.find("0.25"), std::string::npos) << f.info.label;
+    }
+    e->stop();
+    std::error_code ec;
+    fs::remove(bad, ec);
 }
 
 TEST(Script, ParsesEveryWhenAndAction) {
@@ -364,6 +423,10 @@ struct FakeHost : ScriptHost {
     void stop_record() override { log.push_back("stop-record"); }
     void quit() override { log.push_back("quit"); }
     void error(const std::string& m) override { log.push_back("error " + m); }
+    std::string scene(const std::string& p) override {
+        posted("scene " + p);
+        return "";
+    }
 };
 }  // namespace
 
@@ -430,6 +493,8 @@ TEST(Script, ArgumentsAreCheckedBeforeTheWindowOpens) {
         {"now auto-open yes\n", "on, off"},
         {"now screenshot shot.jpg\n", ".png"},
         {"now set psd.sigma_ovr_mu 0.5\n", "did you mean psd.sigma_over_mu"},
+        {"now scene lab.json\n", "ending in .toml"},
+        {"now scene /nonexistent/lab.toml\n", "cannot open the file"},
     };
     for (const auto& [text, fix] : bad) {
         const auto err = parse_script(std::string("now refill\n") + text, "x.txt", s);
@@ -446,6 +511,23 @@ TEST(Script, ArgumentsAreCheckedBeforeTheWindowOpens) {
     EXPECT_NE(err->message.find("v.txt:6: set psd.sigma_over_mu 9"), std::string::npos) << err->message;
     s.erase(s.begin() + 5);
     EXPECT_FALSE(check_script_values(s, "v.txt", kCiSmall, {}));
+    // After a scene action the sets are checked against that scene, with no overrides: an outlet of
+    // 0.1 m is refused in ci-small (cylinder 0.06 m) and accepted in watch (cylinder 0.24 m).
+    const std::string watch = std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/watch.toml";
+    ASSERT_FALSE(parse_script("now set hopper.outlet_diameter 0.1\n", "w.txt", s));
+    err = check_script_values(s, "w.txt", kCiSmall, {});
+    ASSERT_TRUE(err);
+    EXPECT_NE(err->message.find("w.txt:1: set hopper.outlet_diameter 0.1"), std::string::npos) << err->message;
+    ASSERT_FALSE(parse_script("now scene " + watch + "\nnow set hopper.outlet_diameter 0.1\n", "w.txt", s));
+    EXPECT_FALSE(check_script_values(s, "w.txt", kCiSmall, {}));
+    // A scene file that opens but does not load is refused on its line.
+    const fs::path bad_scene = fs::temp_directory_path() / "hopper_script_bad_scene.toml";
+    std::ofstream(bad_scene) << "[simulation]\ndt = -1\n";
+    ASSERT_FALSE(parse_script("now refill\nnow scene " + bad_scene.string() + "\n", "b.txt", s));
+    err = check_script_values(s, "b.txt", kCiSmall, {});
+    ASSERT_TRUE(err);
+    EXPECT_NE(err->message.find("b.txt:2: scene "), std::string::npos) << err->message;
+    fs::remove(bad_scene);
 }
 
 // `hopperdem gui` without a display: one line that points to `hopperdem render`; bad options
@@ -541,6 +623,42 @@ TEST(GuiXvfb, ScriptedRunShowsParticlesAndPlots) {
         EXPECT_EQ(probe.rfind("1280,720,", 0), 0u) << probe;
         EXPECT_GT(std::atoi(probe.c_str() + 9), 2) << probe;
     }
+}
+
+// Issue 20's scripted session on the default scene (docs/gui.md): launch, settle, open, discharge
+// to empty, sigma/mu 0.5, refill, open, discharge to empty, back to 0.3 (its bed cached by then),
+// refill, quit. Its timeline is printed for the record (wall times depend on the machine and on
+// what else runs: never asserted); what is asserted is that every step of the session happened:
+// two discharges to empty, the refill at a width seen before loaded from the bed cache.
+TEST(GuiXvfb, WholeTwoWidthSessionOfTheDefaultScene) {
+    hoptest::Xvfb display(97);
+    if (!display.available()) GTEST_SKIP() << "no DISPLAY and no Xvfb";
+    const auto dir = fs::temp_directory_path() / "hopperdem_gui_session";
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const auto script = dir / "session.txt";
+    std::ofstream(script) << "now speed max\nsettled open\ndone set psd.sigma_over_mu 0.5\nnow refill\nsettled open\n"
+                             "done set psd.sigma_over_mu 0.3\nnow refill\nsettled quit\n";
+    const std::string watch = std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/watch.toml";
+    std::string out;
+    const auto t0 = std::chrono::steady_clock::now();
+    const int rc = hoptest::run_hopperdem("gui " + watch + " --script " + script.string() + " --size 1600x900", &out,
+                                          "HOPPERDEM_BED_CACHE=" + (dir / "cache").string());
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    ASSERT_EQ(rc, 0) << out;
+    std::istringstream lines(out);
+    std::vector<std::string> fills;
+    for (std::string l; std::getline(lines, l);)
+        if (l.rfind("hopperdem gui: fill ", 0) == 0) fills.push_back(l);
+    std::printf("[ session  ] %.1f s wall in all\n", wall);
+    for (const auto& l : fills) std::printf("[ session  ] %s\n", l.c_str());
+    ASSERT_EQ(fills.size(), 3u) << out;
+    EXPECT_NE(fills[0].find("(sigma/mu = 0.30): settled"), std::string::npos) << fills[0];
+    EXPECT_NE(fills[0].find("(filled)"), std::string::npos) << fills[0];
+    EXPECT_NE(fills[0].find("; discharge "), std::string::npos) << "the first discharge ran to empty: " << fills[0];
+    EXPECT_NE(fills[1].find("(sigma/mu = 0.50): settled"), std::string::npos) << fills[1];
+    EXPECT_NE(fills[1].find("; discharge "), std::string::npos) << "the second discharge ran to empty: " << fills[1];
+    EXPECT_NE(fills[2].find("(from the bed cache)"), std::string::npos) << "a refill at a width seen before: " << fills[2];
 }
 
 // The session's timeline (printed at exit, docs/gui.md): each fill's settle (filled or from the

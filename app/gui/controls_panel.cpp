@@ -3,6 +3,8 @@
 // colour, recording.
 #include "gui/gui_app_impl.h"
 
+#include <filesystem>
+
 #include <algorithm>
 #include <cmath>
 
@@ -48,7 +50,25 @@ void GuiApp::controls_panel(const EngineFrame& fr) {
     ImGui::End();
 }
 
+void GuiApp::scene_menu(const EngineInfo& in) {
+    // The scene files beside the first (the lab and paper scenes one menu away); choosing one
+    // loads it with its own values and fills it (or loads its settled bed from the cache).
+    if (scenes_.empty()) return;
+    const std::string current = std::filesystem::path(in.scene.empty() ? opt_.scene : in.scene).stem().string();
+    ImGui::SetNextItemWidth(220 * s_);
+    if (ImGui::BeginCombo("scene", current.c_str())) {
+        for (const auto& c : scenes_) {
+            if (ImGui::Selectable(c.stem.c_str(), c.stem == current) && c.stem != current) {
+                if (const std::string e = scene(c.path); !e.empty()) message(e, true);
+            }
+            if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", c.description.c_str());
+        }
+        ImGui::EndCombo();
+    }
+}
+
 void GuiApp::run_controls(const EngineInfo& in) {
+    scene_menu(in);
     const bool paused = in.state == "paused";
     if (ImGui::Button(paused ? "Resume (space)" : "Pause (space)")) post(paused ? Command::Kind::resume : Command::Kind::pause);
     ImGui::SameLine();

@@ -41,6 +41,7 @@ const char* command_name(Command::Kind k) {
         case Command::Kind::set_speed: return "speed";
         case Command::Kind::set_colour: return "colour";
         case Command::Kind::set_auto_open: return "auto-open";
+        case Command::Kind::load_scene: return "scene";
     }
     return "?";
 }
@@ -121,10 +122,36 @@ void EngineThread::reset_pacing() {
 }
 
 std::string EngineThread::fill_label() const {
-    char b[96];
-    if (scene_.has_hopper) std::snprintf(b, sizeof b, "sigma/mu = %.2f", scene_.psd.sigma_over_mu);
+    char b[192];
+    // The scene's name leads once the scene menu has changed the scene (the plots then hold
+    // discharges of more than one hopper).
+    const std::string lead = scene_switched_ ? scene_.name + ": " : std::string();
+    if (scene_.has_hopper) std::snprintf(b, sizeof b, "%ssigma/mu = %.2f", lead.c_str(), scene_.psd.sigma_over_mu);
     else std::snprintf(b, sizeof b, "%s", scene_.name.c_str());
     return b;
+}
+
+bool EngineThread::load_scene_file(const std::string& path) {
+    // Another scene (the GUI's scene menu): its own values with none of the changes made to the
+    // last one, and a fill (or its settled bed from the cache). The finished discharges stay,
+    // labelled with their scene. Refused (the scene kept) when it does not load or build.
+    auto loaded = hopper::load_scene(path, {});
+    if (auto* err = std::get_if<hopper::SceneError>(&loaded)) {
+        note("scene " + path + " refused: " + err->message, true);
+        return false;
+    }
+    const std::string old_path = opt_.scene;
+    std::vector<std::string> old_sets = std::move(sets_);
+    hopper::Scene old_scene = std::move(scene_);
+    opt_.scene = path;
+    sets_.clear();
+    scene_ = std::get<hopper::Scene>(loaded);
+    scene_switched_ = true;
+    if (refill()) return true;
+    opt_.scene = old_path;  // the refusal is in the message; the run in progress goes on
+    sets_ = std::move(old_sets);
+    scene_ = std::move(old_scene);
+    return false;
 }
 
 bool EngineThread::refill() {
@@ -142,7 +169,7 @@ bool EngineThread::refill() {
     live_changed_ = false;
     if (opt_.find_bed && setup_->hopper()) {
         hopper::Archive bed;
-        if (opt_.find_bed(sets_, setup_->sim().threads(), bed)) {
+        if (opt_.find_bed(opt_.scene, sets_, setup_->sim().threads(), bed)) {
             const std::string err = setup_->hopper()->load_bed(bed);
             if (err.empty()) {
                 from_cache = bed_stored_ = true;
@@ -286,6 +313,7 @@ void EngineThread::apply_unguarded(std::uint64_t seq, const Command& c) {
             }
             break;
         case Command::Kind::set_auto_open: auto_open_ = c.number != 0; break;
+        case Command::Kind::load_scene: rec.accepted = load_scene_file(c.value); break;
     }
     applied_seq_ = seq;
     std::lock_guard lk(log_m_);
@@ -336,6 +364,7 @@ void EngineThread::publish(bool force) {
     in.total_particle_steps = total_ps_;
     in.run_id = run_id_;
     in.label = fill_label();
+    in.scene = opt_.scene;
     in.from_cache = from_cache_;
     in.series_ke.clear();
     if (hop) {
@@ -438,7 +467,7 @@ void EngineThread::loop() {
             if (!live_changed_) {
                 hopper::Archive bed;
                 setup_->run->save(bed);
-                opt_.store_bed(sets_, s->threads(), std::move(bed));
+                opt_.store_bed(opt_.scene, sets_, s->threads(), std::move(bed));
             }
         }
         if (st != hopper::StepStatus::ok) {

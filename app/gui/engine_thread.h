@@ -39,6 +39,7 @@ struct Command {
         set_speed,     ///< real-time factor `number`; 0: as fast as possible
         set_colour,    ///< the colour field of the snapshots
         set_auto_open, ///< `number` != 0: open the outlet by itself once settled
+        load_scene,    ///< another scene file (`value`): its own values, no overrides, and a fill
     };
     Command() = default;
     Command(Kind k) : kind(k) {}  // NOLINT: implicit, post(Command::Kind::refill) reads well
@@ -63,6 +64,11 @@ struct Command {
         c.field = f;
         return c;
     }
+    static Command scene(std::string path) {
+        Command c(Kind::load_scene);
+        c.value = std::move(path);
+        return c;
+    }
     static Command auto_open(bool on) {
         Command c(Kind::set_auto_open);
         c.number = on ? 1 : 0;
@@ -70,7 +76,7 @@ struct Command {
     }
 
     Kind kind = Kind::pause;
-    std::string key, value;  ///< set_param
+    std::string key, value;  ///< set_param; value: the scene file of load_scene
     double number = 0;       ///< set_speed, set_auto_open
     long long count = 1;     ///< step
     ColourField field = ColourField::speed;
@@ -121,6 +127,7 @@ struct EngineInfo {
     hopper::TimeStepInfo dt;            ///< dt in use and the critical time steps of the particles present
     int run_id = 0;                     ///< counts refills
     std::string label;                  ///< of the current fill
+    std::string scene;                  ///< the scene file of the current fill (the scene menu changes it)
     bool from_cache = false;            ///< the current fill's bed was loaded from the bed cache
     bool hopper = false;
     bool settled = false, outlet_open = false, auto_open = false;
@@ -164,10 +171,10 @@ struct EngineOptions {
     /// thread have the cores first when the GL renderer itself runs on the CPU (llvmpipe).
     int nice = 0;
     /// Settled beds (the bed cache, docs/output-format.md), given by the app: find_bed fills the
-    /// archive with the settled bed of the scene under these overrides and thread count and
+    /// archive with the settled bed of the scene file under these overrides and thread count and
     /// returns true if it has one; store_bed keeps one. Empty: every refill fills anew.
-    std::function<bool(const std::vector<std::string>& sets, int threads, hopper::Archive& bed)> find_bed;
-    std::function<void(const std::vector<std::string>& sets, int threads, hopper::Archive&& bed)> store_bed;
+    std::function<bool(const std::string& scene, const std::vector<std::string>& sets, int threads, hopper::Archive& bed)> find_bed;
+    std::function<void(const std::string& scene, const std::vector<std::string>& sets, int threads, hopper::Archive&& bed)> store_bed;
 };
 
 class EngineThread {
@@ -203,6 +210,7 @@ private:
     void apply_unguarded(std::uint64_t seq, const Command& c);
     bool apply_param(const std::string& key, const std::string& value);
     bool refill();
+    bool load_scene_file(const std::string& path);
     void publish(bool force);
     hopper::Simulation* sim() { return setup_ ? &setup_->sim() : nullptr; }
     std::string fill_label() const;
@@ -236,6 +244,7 @@ private:
     ColourField field_ = ColourField::speed;
     int run_id_ = 0;
     bool from_cache_ = false;  ///< the current fill's bed came from the bed cache
+    bool scene_switched_ = false;  ///< the scene menu changed the scene (labels then name it)
     bool recorded_done_ = false;
     bool bed_stored_ = false;    ///< this fill's settled bed is in the cache (or came from it, or is not to be stored)
     bool live_changed_ = false;  ///< a live change during this fill: its bed is not the scene's, so it is not stored

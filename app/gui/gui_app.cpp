@@ -71,6 +71,61 @@ bool GuiApp::commit(const std::string& key, const std::string& value) {
     return true;
 }
 
+std::string GuiApp::scene(const std::string& path) {
+    // Checked here first, as a scene file given on the command line: a refusal keeps the scene.
+    auto loaded = hopper::load_scene(path, {});
+    if (auto* e = std::get_if<hopper::SceneError>(&loaded)) return "scene " + path + ": " + e->message;
+    SceneSwitch sw;
+    sw.old_path = opt_.scene;
+    sw.old_scene = std::move(ui_scene_);
+    sw.old_sets = std::move(ui_sets_);
+    opt_.scene = path;
+    ui_scene_ = std::get<hopper::Scene>(loaded);
+    ui_sets_.clear();
+    post(Command::scene(path));
+    sw.seq = last_posted_;
+    scene_switch_ = std::move(sw);
+    return "";
+}
+
+void GuiApp::scene_refused(const EngineInfo& in) {
+    if (!scene_switch_ || in.applied_seq < scene_switch_->seq) return;
+    if (in.scene != opt_.scene && in.scene == scene_switch_->old_path) {
+        opt_.scene = scene_switch_->old_path;
+        ui_scene_ = std::move(scene_switch_->old_scene);
+        ui_sets_ = std::move(scene_switch_->old_sets);
+        camera_framed_ = false;
+    }
+    scene_switch_.reset();
+}
+
+void GuiApp::list_scenes() {
+    // Every scene file in the directory of the scene the GUI started with (assets/scenes/:
+    // the watch, lab and paper scenes and the test scenes), by name.
+    namespace fs = std::filesystem;
+    scenes_.clear();
+    std::error_code ec;
+    const fs::path dir = fs::path(opt_.scene).has_parent_path() ? fs::path(opt_.scene).parent_path() : fs::path(".");
+    for (const auto& entry : fs::directory_iterator(dir, ec)) {
+        if (entry.path().extension() != ".toml") continue;
+        auto loaded = hopper::load_scene(entry.path().string(), {});
+        if (!std::holds_alternative<hopper::Scene>(loaded)) continue;  // not a scene (or a broken one): not offered
+        const auto& sc = std::get<hopper::Scene>(loaded);
+        SceneChoice c;
+        c.path = entry.path().string();
+        c.stem = entry.path().stem().string();
+        c.description = sc.description.empty() ? sc.name : sc.description;
+        if (sc.has_hopper) {
+            char b[160];
+            std::snprintf(b, sizeof b, "\nhopper %.3g m, outlet %.3g m, bed %.3g m, sigma/mu %.2f", sc.hopper.cylinder_diameter,
+                          sc.hopper.outlet_diameter, sc.fill.bed_height, sc.psd.sigma_over_mu);
+            c.description += b;
+        }
+        scenes_.push_back(std::move(c));
+    }
+    std::sort(scenes_.begin(), scenes_.end(), [](const SceneChoice& a, const SceneChoice& b) { return a.stem < b.stem; });
+}
+
 void GuiApp::toggle_outlet(const EngineInfo& info) {
     Command c;
     c.kind = info.outlet_open ? Command::Kind::close_outlet : Command::Kind::open_outlet;
@@ -214,8 +269,10 @@ void GuiApp::draw_frame(const EngineFrame& fr, int W, int H, bool ui_now) {
     controls_panel(fr);
     plots_panel(fr);
     caption_and_colour_bar(fr);
-    if (view_changed_ || !camera_framed_) {
+    // Framed anew for a new view, and for the first snapshot of another scene (the scene menu).
+    if (view_changed_ || !camera_framed_ || fr.info.scene != framed_scene_) {
         frame_camera(fr.snap, W, H);
+        framed_scene_ = fr.info.scene;
         view_changed_ = false;
     }
     ImGui::Render();
@@ -298,15 +355,21 @@ bool GuiApp::start_engine() {
         // The bed cache of hopperdem run --bed-cache and bench (docs/output-format.md): the key
         // is the scene file's text, the overrides and the thread count.
         auto cache = std::make_shared<hopper::io::BedCache>();
-        const std::string scene_text = hopper::io::read_text_file(opt_.scene), stem = std::filesystem::path(opt_.scene).stem().string();
-        const std::string name = ui_scene_.name;
-        eo.find_bed = [cache, scene_text, stem](const std::vector<std::string>& sets, int threads, hopper::Archive& bed) {
-            std::string why;
-            return cache->find(stem, hopper::io::bed_key(scene_text, hopper::canonical_sets(scene_text, sets), threads), bed, why);
+        auto key = [](const std::string& scene, const std::vector<std::string>& sets, int threads) {
+            const std::string text = hopper::io::read_text_file(scene);
+            return hopper::io::bed_key(text, hopper::canonical_sets(text, sets), threads);
         };
-        eo.store_bed = [cache, scene_text, stem, name](const std::vector<std::string>& sets, int threads, hopper::Archive&& bed) {
+        auto stem = [](const std::string& scene) { return std::filesystem::path(scene).stem().string(); };
+        eo.find_bed = [cache, key, stem](const std::string& scene, const std::vector<std::string>& sets, int threads, hopper::Archive& bed) {
+            std::string why;
+            return cache->find(stem(scene), key(scene, sets, threads), bed, why);
+        };
+        eo.store_bed = [cache, key, stem](const std::string& scene, const std::vector<std::string>& sets, int threads, hopper::Archive&& bed) {
             std::string err;
-            if (!cache->store(stem, hopper::io::bed_key(scene_text, hopper::canonical_sets(scene_text, sets), threads), name, std::move(bed), err))
+            // The scene's name, for `hopperdem cache` (once per settled fill).
+            auto loaded = hopper::load_scene(scene, sets);
+            const std::string name = std::holds_alternative<hopper::Scene>(loaded) ? std::get<hopper::Scene>(loaded).name : stem(scene);
+            if (!cache->store(stem(scene), key(scene, sets, threads), name, std::move(bed), err))
                 std::fprintf(stderr, "gui: the settled bed could not be cached (%s)\n", err.c_str());
         };
     }
@@ -367,6 +430,7 @@ int GuiApp::run() {
     parse_size(opt_.size, W0, H0);
     if (!open_window(W0, H0)) return 1;
     if (!start_engine()) return 2;
+    list_scenes();
     if (!make_renderer()) return 1;
     init_imgui(H0);
     // Wake the event loop when a snapshot arrives (glfwPostEmptyEvent is thread-safe).
@@ -413,6 +477,7 @@ void GuiApp::take_engine_news(const EngineFrame& fr) {
             else ui_sets_.pop_back();
         }
     }
+    scene_refused(fr.info);
     if (fr.info.message_seq != seen_message_) {
         seen_message_ = fr.info.message_seq;
         message(fr.info.message, fr.info.message_error);

@@ -55,6 +55,13 @@ std::string check_png(const Args& a) {
     return f.size() > 4 && f.compare(f.size() - 4, 4, ".png") == 0 ? "" : "screenshot " + f + ": the file must end in .png";
 }
 
+std::string check_scene_file(const Args& a) {
+    const std::string& f = a[0];
+    if (f.size() <= 5 || f.compare(f.size() - 5, 5, ".toml") != 0) return "scene " + f + ": expected a scene file ending in .toml";
+    std::ifstream in(f);
+    return in ? "" : "scene " + f + ": cannot open the file (a path from the directory the GUI runs in)";
+}
+
 /// One action word: its arguments and their check, and what it does to the host (the reason
 /// when it fails).
 struct Word {
@@ -98,6 +105,7 @@ const Word kWords[] = {
      [](ScriptHost& h, const Args& a) { h.screenshot(a[0]); return std::string(); }},
     {"record", 1, 1, "record FILE.mp4", false, no_check, [](ScriptHost& h, const Args& a) { h.record(a[0]); return std::string(); }},
     {"stop-record", 0, 0, "stop-record", false, no_check, [](ScriptHost& h, const Args&) { h.stop_record(); return std::string(); }},
+    {"scene", 1, 1, "scene FILE.toml", true, check_scene_file, [](ScriptHost& h, const Args& a) { return h.scene(a[0]); }},
     {"quit", 0, 0, "quit", true, no_check, [](ScriptHost& h, const Args&) { h.quit(); return std::string(); }},
 };
 
@@ -167,9 +175,18 @@ std::optional<ScriptError> load_script(const std::string& path, std::vector<Scri
 }
 
 std::optional<ScriptError> check_script_values(const std::vector<ScriptAction>& actions, const std::string& name,
-                                               const std::string& scene_path, std::vector<std::string> sets) {
-    // In order, as the GUI applies them: each set on top of the --set list and the sets before it.
+                                               std::string scene_path, std::vector<std::string> sets) {
+    // In order, as the GUI applies them: each set on top of the --set list and the sets before it;
+    // a scene action starts a new scene with no overrides.
     for (const auto& a : actions) {
+        if (a.action == "scene") {
+            scene_path = a.args[0];
+            sets.clear();
+            auto loaded = hopper::load_scene(scene_path, sets);
+            if (auto* e = std::get_if<hopper::SceneError>(&loaded))
+                return ScriptError{name + ":" + std::to_string(a.line) + ": scene " + scene_path + ": " + e->message};
+            continue;
+        }
         if (a.action != "set") continue;
         sets.push_back(a.args[0] + "=" + a.args[1]);
         auto loaded = hopper::load_scene(scene_path, sets);

@@ -42,7 +42,7 @@ std::optional<ScriptError> load_script(const std::string& path, std::vector<Scri
 /// The values of the script's set lines, against the scene (`--set` list first, then each set
 /// in order, as the GUI applies them), by the parameter records: "FILE:LINE: set KEY VALUE: why".
 std::optional<ScriptError> check_script_values(const std::vector<ScriptAction>& actions, const std::string& name,
-                                               const std::string& scene_path, std::vector<std::string> sets);
+                                               std::string scene_path, std::vector<std::string> sets);
 
 /// What the conditions look at.
 struct ScriptClock {
@@ -76,6 +76,8 @@ public:
     virtual void record(const std::string& path) = 0;
     virtual void stop_record() = 0;
     virtual void quit() = 0;
+    /// Another scene file (its own values, a fill); "" when posted, else why not.
+    virtual std::string scene(const std::string& path) = 0;
     /// A failed action: "FILE:LINE: what went wrong".
     virtual void error(const std::string& message) = 0;
 };
