@@ -265,7 +265,8 @@ TEST(EngineThread, RefillLoadsTheBedSettledBefore) {
         bed = it->second;
         return true;
     };
-    o.store_bed = [cache, key](const std::string& scene, const std::vector<std::string>& sets, int threads, hopper::Archive&& bed) {
+    o.store_bed = [cache, key](const std::string& scene, const std::string&, const std::vector<std::string>& sets, int threads,
+                               hopper::Archive&& bed) {
         std::lock_guard lk(cache->m);
         ++cache->stores;
         cache->beds[key(scene, sets, threads)] = std::move(bed);

@@ -54,7 +54,7 @@ void GuiApp::scene_menu(const EngineInfo& in) {
     // The scene files beside the first (the lab and paper scenes one menu away); choosing one
     // loads it with its own values and fills it (or loads its settled bed from the cache).
     if (scenes_.empty()) return;
-    const std::string current = std::filesystem::path(in.scene.empty() ? opt_.scene : in.scene).stem().string();
+    const std::string current = std::filesystem::path(in.scene).stem().string();
     ImGui::SetNextItemWidth(220 * s_);
     if (ImGui::BeginCombo("scene", current.c_str())) {
         for (const auto& c : scenes_) {

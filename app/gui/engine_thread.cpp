@@ -467,7 +467,7 @@ void EngineThread::loop() {
             if (!live_changed_) {
                 hopper::Archive bed;
                 setup_->run->save(bed);
-                opt_.store_bed(opt_.scene, sets_, s->threads(), std::move(bed));
+                opt_.store_bed(opt_.scene, scene_.name, sets_, s->threads(), std::move(bed));
             }
         }
         if (st != hopper::StepStatus::ok) {

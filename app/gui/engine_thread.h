@@ -172,9 +172,12 @@ struct EngineOptions {
     int nice = 0;
     /// Settled beds (the bed cache, docs/output-format.md), given by the app: find_bed fills the
     /// archive with the settled bed of the scene file under these overrides and thread count and
-    /// returns true if it has one; store_bed keeps one. Empty: every refill fills anew.
+    /// returns true if it has one; store_bed keeps one (with the scene's name, for `hopperdem
+    /// cache`). Empty: every refill fills anew.
     std::function<bool(const std::string& scene, const std::vector<std::string>& sets, int threads, hopper::Archive& bed)> find_bed;
-    std::function<void(const std::string& scene, const std::vector<std::string>& sets, int threads, hopper::Archive&& bed)> store_bed;
+    std::function<void(const std::string& scene, const std::string& name, const std::vector<std::string>& sets, int threads,
+                       hopper::Archive&& bed)>
+        store_bed;
 };
 
 class EngineThread {

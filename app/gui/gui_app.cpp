@@ -72,31 +72,12 @@ bool GuiApp::commit(const std::string& key, const std::string& value) {
 }
 
 std::string GuiApp::scene(const std::string& path) {
-    // Checked here first, as a scene file given on the command line: a refusal keeps the scene.
+    // Checked here first, as a scene file given on the command line; the widgets follow once the
+    // engine has loaded it (take_engine_news), and stay if it refuses it.
     auto loaded = hopper::load_scene(path, {});
     if (auto* e = std::get_if<hopper::SceneError>(&loaded)) return "scene " + path + ": " + e->message;
-    SceneSwitch sw;
-    sw.old_path = opt_.scene;
-    sw.old_scene = std::move(ui_scene_);
-    sw.old_sets = std::move(ui_sets_);
-    opt_.scene = path;
-    ui_scene_ = std::get<hopper::Scene>(loaded);
-    ui_sets_.clear();
     post(Command::scene(path));
-    sw.seq = last_posted_;
-    scene_switch_ = std::move(sw);
     return "";
-}
-
-void GuiApp::scene_refused(const EngineInfo& in) {
-    if (!scene_switch_ || in.applied_seq < scene_switch_->seq) return;
-    if (in.scene != opt_.scene && in.scene == scene_switch_->old_path) {
-        opt_.scene = scene_switch_->old_path;
-        ui_scene_ = std::move(scene_switch_->old_scene);
-        ui_sets_ = std::move(scene_switch_->old_sets);
-        camera_framed_ = false;
-    }
-    scene_switch_.reset();
 }
 
 void GuiApp::list_scenes() {
@@ -209,7 +190,6 @@ void GuiApp::frame_camera(const Snapshot& snap, int W, int H) {
     const float x1 = std::max(0.5f, 1.0f - 130 * s_ / float(w));
     frame_->set_view(view_);
     frame_->set_camera(Camera::named(view_, FrameRenderer::frame_box(snap), aspect, 0.0f, x1));
-    camera_framed_ = true;
 }
 
 void GuiApp::handle_mouse(const EngineFrame& fr, int W, int H) {
@@ -269,8 +249,9 @@ void GuiApp::draw_frame(const EngineFrame& fr, int W, int H, bool ui_now) {
     controls_panel(fr);
     plots_panel(fr);
     caption_and_colour_bar(fr);
-    // Framed anew for a new view, and for the first snapshot of another scene (the scene menu).
-    if (view_changed_ || !camera_framed_ || fr.info.scene != framed_scene_) {
+    // Framed on the first snapshot, anew for a new view and for the first snapshot of another
+    // scene (the scene menu).
+    if (view_changed_ || fr.info.scene != framed_scene_) {
         frame_camera(fr.snap, W, H);
         framed_scene_ = fr.info.scene;
         view_changed_ = false;
@@ -364,11 +345,9 @@ bool GuiApp::start_engine() {
             std::string why;
             return cache->find(stem(scene), key(scene, sets, threads), bed, why);
         };
-        eo.store_bed = [cache, key, stem](const std::string& scene, const std::vector<std::string>& sets, int threads, hopper::Archive&& bed) {
+        eo.store_bed = [cache, key, stem](const std::string& scene, const std::string& name, const std::vector<std::string>& sets,
+                                          int threads, hopper::Archive&& bed) {
             std::string err;
-            // The scene's name, for `hopperdem cache` (once per settled fill).
-            auto loaded = hopper::load_scene(scene, sets);
-            const std::string name = std::holds_alternative<hopper::Scene>(loaded) ? std::get<hopper::Scene>(loaded).name : stem(scene);
             if (!cache->store(stem(scene), key(scene, sets, threads), name, std::move(bed), err))
                 std::fprintf(stderr, "gui: the settled bed could not be cached (%s)\n", err.c_str());
         };
@@ -477,7 +456,14 @@ void GuiApp::take_engine_news(const EngineFrame& fr) {
             else ui_sets_.pop_back();
         }
     }
-    scene_refused(fr.info);
+    if (!fr.info.scene.empty() && fr.info.scene != opt_.scene) {
+        // The engine has loaded another scene (the scene menu): the widgets show it, with no
+        // overrides.
+        auto loaded = hopper::load_scene(fr.info.scene, {});
+        if (auto* sc = std::get_if<hopper::Scene>(&loaded)) ui_scene_ = std::move(*sc);
+        opt_.scene = fr.info.scene;
+        ui_sets_.clear();
+    }
     if (fr.info.message_seq != seen_message_) {
         seen_message_ = fr.info.message_seq;
         message(fr.info.message, fr.info.message_error);

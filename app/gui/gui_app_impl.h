@@ -26,7 +26,6 @@
 
 #include <cstdlib>
 #include <memory>
-#include <optional>
 #include <string>
 #include <vector>
 
@@ -104,8 +103,6 @@ private:
     /// The scene menu: the scene files beside the one the GUI started with.
     void scene_menu(const EngineInfo& in);
     void list_scenes();
-    /// The engine refused a scene of the menu: the widgets go back to the scene it kept.
-    void scene_refused(const EngineInfo& in);
 
     GuiOptions opt_;
     hopper::Scene ui_scene_;           ///< what the widgets show: the scene with every accepted change
@@ -115,15 +112,6 @@ private:
         std::string path, stem, description;
     };
     std::vector<SceneChoice> scenes_;
-    /// The last scene change posted: the scene, overrides and widgets before it, restored if the
-    /// engine refuses the new one.
-    struct SceneSwitch {
-        std::uint64_t seq = 0;
-        std::string old_path;
-        hopper::Scene old_scene;
-        std::vector<std::string> old_sets;
-    };
-    std::optional<SceneSwitch> scene_switch_;
     ScriptRunner script_;
     const EngineFrame* frame_now_ = nullptr;  ///< the frame the script runs against
     bool quit_ = false;
@@ -141,8 +129,7 @@ private:
     ColourField field_ = ColourField::speed;
     CutMode cut_ = CutMode::automatic;
     RangeSpec range_;
-    bool camera_framed_ = false;
-    std::string framed_scene_;  ///< the scene file of the snapshot the camera was framed on
+    std::string framed_scene_;  ///< the scene file of the snapshot the camera was framed on ("": not framed yet)
     bool view_changed_ = true;
     std::uint64_t last_posted_ = 0;
     std::uint64_t seen_reverted_ = 0, seen_message_ = 0;
