@@ -637,6 +637,7 @@ nlohmann::ordered_json RunCommand::summary(const Outcome& o) const {
     j["elastic_energy_J"] = e.elastic;
     j["potential_energy_J"] = e.potential;
     j["neighbor_rebuilds"] = sim_.profile().rebuilds;
+    j["neighbor_local_updates"] = sim_.profile().local_updates;
     char h[32];
     std::snprintf(h, sizeof h, "%016llx", (unsigned long long)sim_.state_hash());
     j["state_hash"] = h;  // FNV-1a of x, v, w: a resumed run and an uninterrupted one agree (same threads)

@@ -206,6 +206,7 @@ TEST(Io, ResumedRunMatchesUninterruptedBitForBit) {
     for (const auto& h : sa.pair_list().hist) hist_nonzero += h.squaredNorm() > 0;
     EXPECT_GT(hist_nonzero, 100u) << "tangential history present at the checkpoint";
     const std::size_t rebuilds_at_k1 = sa.profile().rebuilds;
+    std::size_t loose_at_checkpoints = sa.loose_pairs().size();
     // The steps at which the neighbour lists are rebuilt: the same schedule after a resume (the
     // positions at the last build are part of the checkpoint).
     auto advance = [](hopper::RunSetup& r, std::vector<std::uint64_t>& rebuild_steps) {
@@ -220,6 +221,7 @@ TEST(Io, ResumedRunMatchesUninterruptedBitForBit) {
     while (sa.steps() < k2) ASSERT_EQ(advance(a, sched_a), hopper::StepStatus::ok);
     hopper::Archive at_k2;
     a.hopper()->save(at_k2);
+    loose_at_checkpoints += sa.loose_pairs().size();
     const std::size_t sched_a_k2 = sched_a.size();
     const std::uint64_t end = k2 + 9000;  // about 0.16 s: the first particles fall 5 cm below the outlet and are removed
     while (sa.steps() < end) ASSERT_EQ(advance(a, sched_a), hopper::StepStatus::ok);
@@ -242,6 +244,11 @@ TEST(Io, ResumedRunMatchesUninterruptedBitForBit) {
     EXPECT_TRUE(b.sim().pair_list().hist == sa.pair_list().hist);
     EXPECT_TRUE(b.sim().wall_list().hist == sa.wall_list().hist);
     EXPECT_EQ(b.sim().profile().rebuilds, sa.profile().rebuilds);
+    // The local list updates' loose pairs (simulation.skin_local_max) cross the checkpoints too.
+    EXPECT_GT(loose_at_checkpoints, 0u) << "a checkpoint should hold loose pairs";
+    EXPECT_GT(sa.profile().local_updates, 100u);
+    EXPECT_EQ(b.sim().loose_pairs().j, sa.loose_pairs().j);
+    EXPECT_TRUE(b.sim().loose_pairs().hist == sa.loose_pairs().hist);
     EXPECT_EQ(b.hopper()->results().mass_discharged, a.hopper()->results().mass_discharged);
     EXPECT_EQ(b.hopper()->series().size(), a.hopper()->series().size());
 

@@ -220,10 +220,13 @@ TEST(Neighbor, GridAxesFollowTheExtents) {
 // every 10th step each touching pair (all-pairs search with no skin) and each particle touching a
 // wall must be listed. Fails if a share were not honoured by the trigger, by the search reach or
 // by the owner rule.
-TEST(Neighbor, AdaptiveSkinListsEveryContact) {
+// With the local list updates (the default: the pairs a few movers gain join the loose pairs,
+// their walls their wall rows) and without (the whole bed rebuilt every time).
+void lists_every_contact(std::size_t local_max) {
     const auto glass = material(1e8, 0.25, 2460);
     auto model = bare_model(glass, 2e-5);
     ASSERT_GT(model.skin_steps, 0) << "the adaptive skin is the default";
+    model.local_update_max = local_max;
     const auto p = raining_box(model, 5);
     hopper::Simulation sim(model, p);
     std::size_t checked = 0, touching = 0;
@@ -231,7 +234,14 @@ TEST(Neighbor, AdaptiveSkinListsEveryContact) {
     for (int s = 1; s <= 15000; ++s) {
         ASSERT_EQ(sim.step(), hopper::StepStatus::ok) << sim.report().cause;
         if (s % 10) continue;
-        const auto got = list_pairs(sim.pair_list());
+        auto got = list_pairs(sim.pair_list());
+        const auto& lp = sim.loose_pairs();
+        for (std::size_t q = 0; q < lp.size(); ++q) {
+            ASSERT_TRUE(q == 0 || std::make_pair(lp.owner[q - 1], lp.j[q - 1]) < std::make_pair(lp.owner[q], lp.j[q]))
+                << "the loose pairs are sorted by owner, then partner, each once";
+            ASSERT_TRUE(got.emplace(std::min(lp.owner[q], lp.j[q]), std::max(lp.owner[q], lp.j[q])).second)
+                << "loose pair " << lp.owner[q] << " " << lp.j[q] << " is also in the rows";
+        }
         for (const auto& pr : hopper::all_pairs(sim.particles(), model.domain, 0.0)) {
             ASSERT_TRUE(got.count(pr)) << "step " << s << ": touching pair " << pr.first << " " << pr.second << " is not listed";
             ++touching;
@@ -249,10 +259,18 @@ TEST(Neighbor, AdaptiveSkinListsEveryContact) {
         for (double sh : sim.skin_shares()) { smin = std::min(smin, sh); smax = std::max(smax, sh); }
         ++checked;
     }
-    std::printf("[measured] adaptive skin: %zu checks, %zu touching pairs, all listed; shares %.3g to %.3g m, %zu rebuilds\n", checked,
-                touching, smin, smax, sim.profile().rebuilds);
+    std::printf("[measured] adaptive skin (local updates up to %zu movers): %zu checks, %zu touching pairs, all listed; shares %.3g "
+                "to %.3g m, %zu rebuilds, %zu local updates (%zu movers)\n",
+                local_max, checked, touching, smin, smax, sim.profile().rebuilds, sim.profile().local_updates, sim.profile().movers);
     EXPECT_GT(touching, 100 * checked) << "the bed should be dense";
     EXPECT_LT(smin, smax) << "the shares should differ with the speeds";
+    if (local_max > 0) EXPECT_GT(sim.profile().local_updates, 100u) << "the test should exercise the local updates";
+    else EXPECT_EQ(sim.profile().local_updates, 0u);
+}
+
+TEST(Neighbor, AdaptiveSkinListsEveryContact) {
+    lists_every_contact(hopper::Model{}.local_update_max);
+    lists_every_contact(0);
 }
 
 // A checkpoint resumed under the other kind of skin rebuilds its lists first: lists built with

@@ -305,6 +305,29 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
     return stats;
 }
 
+Index wall_candidates(const Vec3& x, double reach, const std::vector<Wall>& walls, std::vector<std::uint16_t>& W,
+                      std::vector<Index>& E, std::vector<Index>& tris) {
+    const double reach2 = reach * reach;
+    Index count = 0;
+    for (std::size_t w = 0; w < walls.size(); ++w) {
+        const Wall& wall = walls[w];
+        if (wall.kind == Wall::Kind::mesh) {
+            wall.mesh->query(x, reach, tris);
+            for (Index tri : tris)
+                if (wall.closest(x, tri).dist2 < reach2) {
+                    W.push_back(std::uint16_t(w));
+                    E.push_back(tri);
+                    ++count;
+                }
+        } else if (wall.closest(x).dist2 < reach2) {
+            W.push_back(std::uint16_t(w));
+            E.push_back(0);
+            ++count;
+        }
+    }
+    return count;
+}
+
 void build_wall_list(const Particles& p, const std::vector<Wall>& walls, double skin,
                      ThreadPool& pool, WallList& out, const double* share) {
     const std::size_t N = p.size();
@@ -322,25 +345,7 @@ void build_wall_list(const Particles& p, const std::vector<Wall>& walls, double 
         std::vector<Index> tris;
         for (std::size_t i = b; i < e; ++i) {
             const double reach = p.radius[i] + (share ? share[i] : 0.5 * skin);
-            const double reach2 = reach * reach;
-            Index count = 0;
-            for (std::size_t w = 0; w < walls.size(); ++w) {
-                const Wall& wall = walls[w];
-                if (wall.kind == Wall::Kind::mesh) {
-                    wall.mesh->query(p.x[i], reach, tris);
-                    for (Index tri : tris)
-                        if (wall.closest(p.x[i], tri).dist2 < reach2) {
-                            W.push_back(std::uint16_t(w));
-                            E.push_back(tri);
-                            ++count;
-                        }
-                } else if (wall.closest(p.x[i]).dist2 < reach2) {
-                    W.push_back(std::uint16_t(w));
-                    E.push_back(0);
-                    ++count;
-                }
-            }
-            out.offset[i + 1] = count;
+            out.offset[i + 1] = wall_candidates(p.x[i], reach, walls, W, E, tris);
         }
         tw[tid] = std::move(W);
         te[tid] = std::move(E);

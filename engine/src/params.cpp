@@ -254,6 +254,11 @@ void simulation_records(Builder& b) {
            "between skin/20 and skin/2 (slow particles get thin shells, fast ones thick: fewer listed pairs and rebuilds). 0: a fixed "
            "skin, skin/2 for every particle.",
            [](Scene& s, Ref) -> double& { return s.model.skin_steps; });
+    b.integer<std::size_t>("simulation.skin_local_max", 0, 1e6,
+                           "Adaptive skin, no periodic axis: where at most this many particles have used their share of the skin in "
+                           "a step, the lists are updated for those alone (a fresh share each, the pairs and walls now in reach "
+                           "added) instead of rebuilt for the whole bed. 0: the whole bed every time.",
+                           [](Scene& s, Ref) -> std::size_t& { return s.model.local_update_max; });
     b.boolean("simulation.clamp_normal_force",
               "Clamp the total normal force at zero (no attraction at the end of a contact). Off by default: "
               "the damping of Table 1 then gives exactly the set restitution; on, low restitutions rebound higher "

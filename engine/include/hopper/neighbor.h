@@ -46,6 +46,16 @@ struct PairList {
     std::size_t pairs() const { return j.size(); }
 };
 
+/// Pairs outside the CSR rows: those the local list updates added since the last build (no
+/// periodic axis), each with its owner, sorted by owner, then partner. The pair stage walks
+/// them after the rows; the next build folds them into the rows.
+struct LoosePairs {
+    std::vector<Index> owner, j;
+    std::vector<Vec3> hist;   ///< as PairList::hist
+    std::vector<Vec3> rhist;  ///< as PairList::rhist
+    std::size_t size() const { return j.size(); }
+};
+
 /// Particle-wall candidates in CSR form: row i holds (wall, element) entries.
 struct WallList {
     std::vector<Index> offset;        ///< size N+1
@@ -74,6 +84,11 @@ struct NeighborStats {
 /// Throws std::runtime_error if a periodic length is too short for the largest particle.
 NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin, ThreadPool& pool,
                               PairList& out, const double* share = nullptr);
+
+/// The walls (mesh walls: their triangles) nearer to x than reach, appended to W (wall index)
+/// and E (triangle, 0 for other walls); returns how many. tris: scratch of the mesh query.
+Index wall_candidates(const Vec3& x, double reach, const std::vector<Wall>& walls, std::vector<std::uint16_t>& W,
+                      std::vector<Index>& E, std::vector<Index>& tris);
 
 /// Builds the particle-wall candidate list (walls within r_i + s_i, s_i as above).
 void build_wall_list(const Particles& p, const std::vector<Wall>& walls, double skin,

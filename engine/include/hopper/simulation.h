@@ -45,6 +45,12 @@ struct Model {
     /// shells, fast ones thick: fewer listed pairs and fewer rebuilds). 0: every particle gets
     /// skin/2 (a fixed skin).
     double skin_steps = 100;
+    /// Where at most this many particles have used their share of the skin in a step (and the
+    /// skin is adaptive, no axis periodic), the lists are updated for those particles alone: each
+    /// takes a fresh share at its present position, its rows gain the pairs and walls now in
+    /// reach, the listed ones stay (lists_update). More movers, or entries added since the last
+    /// build above 1/16 of the listed pairs: the whole bed is rebuilt. 0: always the whole bed.
+    std::size_t local_update_max = 32;
     bool clamp_normal_force = false;  ///< clamp the normal force at zero (see docs/contact-model.md)
     /// The rolling resistance model (contact_law.h; none where every mu_r is 0).
     RollingModel rolling_model = RollingModel::relative;
@@ -89,6 +95,8 @@ struct StepProfile {
     double wall_contacts = 0;
     double gravity_kick = 0;   ///< gravity alone where forces are computed without a step
     std::size_t rebuilds = 0;
+    std::size_t local_updates = 0;  ///< lists updated for a few movers only (Model::local_update_max)
+    std::size_t movers = 0;         ///< particles updated so
     /// The stages by name, in step order.
     std::vector<std::pair<const char*, double>> stages() const {
         return {{"drift", drift}, {"list_rebuild", list_rebuild}, {"pair_contacts", pair_contacts},
@@ -114,6 +122,8 @@ public:
     const Model& model() const { return model_; }
     const Particles& particles() const { return p_; }
     const PairList& pair_list() const { return pairs_; }
+    /// The pairs the local list updates added since the last build (Model::local_update_max).
+    const LoosePairs& loose_pairs() const { return loose_; }
     const WallList& wall_list() const { return wlist_; }
     const StepProfile& profile() const { return prof_; }
     double skin() const { return skin_; }
@@ -202,6 +212,13 @@ private:
     void check_guards();
     // Lists (lists.cpp): rebuild, reorder, compaction after removals, row blocks.
     void list_rebuild(const std::vector<std::int64_t>& new_to_old = {});
+    /// After a drift in which particles used their share: the lists updated for those alone
+    /// where Model::local_update_max allows, else list_rebuild().
+    void lists_update();
+    void update_movers(const std::vector<Index>& movers);
+    /// The loose pairs into the rows (before a build reads the rows as the old lists).
+    void fold_loose_pairs();
+    double fresh_share(std::size_t i) const;
     void compact_lists(const std::vector<char>& keep, const std::vector<std::int64_t>& old_to_new);
     void permute_particles(const std::vector<Index>& order);
     void lists_changed();
@@ -218,6 +235,7 @@ private:
     Particles p_;
     std::unique_ptr<ThreadPool> pool_;
     PairList pairs_;
+    LoosePairs loose_;
     WallList wlist_;
     std::vector<Vec3> x_at_build_;  ///< positions at the last build
     std::vector<double> share_;     ///< adaptive skin: each particle's share at the build
@@ -225,6 +243,8 @@ private:
     double time_ = 0;
     std::uint64_t steps_ = 0;
     bool need_rebuild_ = true;
+    bool skin_used_ = false;         ///< the last drift moved a particle past its share
+    std::size_t local_added_ = 0;    ///< list entries added by lists_update since the last build
     LawParts parts_;
     std::vector<PairConstants> pp_;   ///< per (material_i, material_j)
     std::vector<PairConstants> pw_;   ///< per material

@@ -52,6 +52,12 @@ void Simulation::save(Archive& ar, const std::string& pre) const {
     ar.put(pre + "pairs/hist", pairs_.hist);
     ar.put(pre + "pairs/rolling_spring", pairs_.rhist);
     ar.put(pre + "pairs/image", pairs_.image);
+    if (!loose_.j.empty()) {
+        ar.put(pre + "loose/owner", loose_.owner);
+        ar.put(pre + "loose/j", loose_.j);
+        ar.put(pre + "loose/hist", loose_.hist);
+        ar.put(pre + "loose/rolling_spring", loose_.rhist);
+    }
     ar.put(pre + "walls/offset", wlist_.offset);
     ar.put(pre + "walls/wall", wlist_.wall);
     ar.put(pre + "walls/elem", wlist_.elem);
@@ -64,6 +70,7 @@ void Simulation::save(Archive& ar, const std::string& pre) const {
     ar.put(pre + "steps", std::uint64_t(steps_));
     ar.put(pre + "need_rebuild", std::uint64_t(need_rebuild_ ? 1 : 0));
     ar.put(pre + "rebuilds", std::uint64_t(prof_.rebuilds));
+    ar.put(pre + "local_added", std::uint64_t(local_added_));
     ar.put(pre + "max_overlap", max_overlap_);
     ar.put(pre + "contacts", std::uint64_t(n_contacts_));
     ar.put(pre + "max_overlap_at", std::uint64_t(max_overlap_at_));
@@ -91,6 +98,9 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
         !ar.get_scalar(pre + "skin", skin) || !ar.get_scalar(pre + "time", time) ||
         !ar.get_scalar(pre + "max_overlap", maxov))
         return ar.error();
+    // The entries the local list updates added since the last build (older checkpoints: none).
+    std::uint64_t added = 0;
+    if (ar.find(pre + "local_added") && !ar.get_scalar(pre + "local_added", added)) return ar.error();
     // Live parameters first: setup_constants() resets the history arrays, which are loaded after.
     if (std::string err = get_live(ar, pre, model_); !err.empty()) return err;
     model_.record_forces = rec != 0;
@@ -127,6 +137,18 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
                rolling_model_name(parts_.rolling) + "): resume with the rolling model it was written with";
     if (pl.offset.size() != N + 1 || wl.offset.size() != N + 1 || xb.size() != N)
         return "the neighbour lists do not match the particle count";
+    // The loose pairs of the local list updates (absent where there were none).
+    LoosePairs lp;
+    if (ar.find(pre + "loose/j")) {
+        if (!ar.get(pre + "loose/owner", lp.owner) || !ar.get(pre + "loose/j", lp.j) || !ar.get(pre + "loose/hist", lp.hist) ||
+            !ar.get(pre + "loose/rolling_spring", lp.rhist))
+            return ar.error();
+        bool ok = lp.owner.size() == lp.j.size() && (lp.hist.empty() || lp.hist.size() == lp.j.size()) &&
+                  (lp.rhist.empty() || lp.rhist.size() == lp.j.size()) && lp.hist.size() == (pl.hist.empty() ? 0 : lp.j.size()) &&
+                  lp.rhist.size() == (pl.rhist.empty() ? 0 : lp.j.size());
+        for (std::size_t q = 0; q < lp.j.size() && ok; ++q) ok = lp.owner[q] < N && lp.j[q] < N;
+        if (!ok) return "the checkpoint's loose pairs do not match its lists";
+    }
     // Each particle's share of the adaptive skin (older checkpoints: none, the lists are rebuilt).
     std::vector<double> sh;
     if (ar.find(pre + "skin_share") && !ar.get(pre + "skin_share", sh)) return ar.error();
@@ -138,6 +160,7 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
     share_ = std::move(sh);
     p_ = std::move(np);
     pairs_ = std::move(pl);
+    loose_ = std::move(lp);
     wlist_ = std::move(wl);
     x_at_build_ = std::move(xb);
     for (std::size_t k = 0; k < enabled.size(); ++k) model_.walls[k].enabled = enabled[k] != 0;
@@ -145,7 +168,11 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
     time_ = time;
     steps_ = steps;
     need_rebuild_ = need != 0;
+    skin_used_ = false;
+    local_added_ = std::size_t(added);
     ws_->forces_zeroed = false;
+    ws_->ref_grid.valid = false;  // built anew at the first local update (the same cells' contents)
+    ws_->relisted.clear();
     if (relist) {
         skin_ = default_skin();
         need_rebuild_ = true;

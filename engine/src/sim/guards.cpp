@@ -61,23 +61,26 @@ Energies Simulation::energies() const {
     const std::size_t nm = model_.materials.size();
     const Vec3 L = model_.domain.length();
     const bool per = model_.domain.any_periodic();
+    // A listed pair's elastic energy (its springs: null where the scene has none).
+    auto pair_energy = [&](Index i, Index j, const Vec3& shift, const Vec3* hist, const Vec3* rhist) {
+        const Vec3 d = p_.x[j] - p_.x[i] + shift;
+        const double rs = p_.radius[i] + p_.radius[j];
+        const double delta = rs - d.norm();
+        if (delta <= 0) return;
+        const auto& pc = pp_[p_.material[i] * nm + p_.material[j]];
+        const double reff = p_.radius[i] * p_.radius[j] / rs;
+        e.elastic += (8.0 / 15.0) * pc.y_star * std::sqrt(reff) * std::pow(delta, 2.5);
+        if (hist) e.elastic += 0.5 * 8.0 * pc.g_star * std::sqrt(reff * delta) * hist->squaredNorm();
+        // The rolling spring (RollingModel::epsd): |M|^2 / (2 k_r), k_r = k_t r*^2.
+        if (rhist) e.elastic += 0.5 * rhist->squaredNorm() / (8.0 * pc.g_star * std::sqrt(reff * delta) * reff * reff);
+    };
+    for (std::size_t q = 0; q < loose_.size(); ++q)
+        pair_energy(loose_.owner[q], loose_.j[q], Vec3::Zero(), loose_.hist.empty() ? nullptr : &loose_.hist[q],
+                    loose_.rhist.empty() ? nullptr : &loose_.rhist[q]);
     for (std::size_t i = 0; i < N; ++i) {
-        for (Index k = pairs_.offset[i]; k < pairs_.offset[i + 1]; ++k) {
-            const Index j = pairs_.j[k];
-            Vec3 d = p_.x[j] - p_.x[i];
-            if (per) d += image_shift(pairs_.image[k], L);
-            const double rs = p_.radius[i] + p_.radius[j];
-            const double delta = rs - d.norm();
-            if (delta <= 0) continue;
-            const auto& pc = pp_[p_.material[i] * nm + p_.material[j]];
-            const double reff = p_.radius[i] * p_.radius[j] / rs;
-            e.elastic += (8.0 / 15.0) * pc.y_star * std::sqrt(reff) * std::pow(delta, 2.5);
-            if (!pairs_.hist.empty())
-                e.elastic += 0.5 * 8.0 * pc.g_star * std::sqrt(reff * delta) * pairs_.hist[k].squaredNorm();
-            // The rolling spring (RollingModel::epsd): |M|^2 / (2 k_r), k_r = k_t r*^2.
-            if (!pairs_.rhist.empty())
-                e.elastic += 0.5 * pairs_.rhist[k].squaredNorm() / (8.0 * pc.g_star * std::sqrt(reff * delta) * reff * reff);
-        }
+        for (Index k = pairs_.offset[i]; k < pairs_.offset[i + 1]; ++k)
+            pair_energy(Index(i), pairs_.j[k], per ? image_shift(pairs_.image[k], L) : Vec3::Zero(),
+                        pairs_.hist.empty() ? nullptr : &pairs_.hist[k], pairs_.rhist.empty() ? nullptr : &pairs_.rhist[k]);
         for (Index k = wlist_.offset[i]; k < wlist_.offset[i + 1]; ++k) {
             const Wall& wall = model_.walls[wlist_.wall[k]];
             if (!wall.enabled) continue;

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <iterator>
 
 namespace hopper {
 
@@ -19,6 +20,7 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 
 void Simulation::list_rebuild(const std::vector<std::int64_t>& new_to_old) {
     const auto t0 = Clock::now();
+    fold_loose_pairs();  // the old lists, whole, for the history
     const Domain& dom = model_.domain;
     const std::size_t N = p_.size();
     if (dom.any_periodic()) {
@@ -50,7 +52,7 @@ void Simulation::list_rebuild(const std::vector<std::int64_t>& new_to_old) {
             });
         } else {
             for_rows(N, [&](std::size_t b, std::size_t e, int) {
-                for (std::size_t i = b; i < e; ++i) share_[i] = std::clamp(span * p_.v[i].norm(), lo, hi);
+                for (std::size_t i = b; i < e; ++i) share_[i] = fresh_share(i);
             });
         }
         share = share_.data();
@@ -86,8 +88,265 @@ void Simulation::list_rebuild(const std::vector<std::int64_t>& new_to_old) {
     for_rows(N, [&](std::size_t b, std::size_t e, int) { std::copy(p_.x.begin() + b, p_.x.begin() + e, x_at_build_.begin() + b); });
     lists_changed();
     need_rebuild_ = false;
+    skin_used_ = false;
+    local_added_ = 0;
     ++prof_.rebuilds;
     prof_.list_rebuild += seconds_since(t0);
+}
+
+double Simulation::fresh_share(std::size_t i) const {
+    // What the particle travels in skin_steps steps at its present speed, between skin/20 and
+    // skin/2 (no periodic axis: list_rebuild caps it further for a short one).
+    const double span = model_.skin_steps * model_.dt;
+    return std::clamp(span * p_.v[i].norm(), 0.05 * skin_, 0.5 * skin_);
+}
+
+namespace {
+
+/// Appends count[g] entries at the end of row rows[g] (ascending rows) of CSR lists of `size`
+/// entries, in place: each array (null: one the lists do not have) grows by the total and its
+/// entries after each such row move up; the new entries are left to fill(row, first new entry,
+/// count), called after the offsets are updated.
+template <class Fill, class... Arrays>
+void append_to_rows(std::vector<Index>& offset, const std::vector<std::pair<Index, Index>>& rows, std::size_t size,
+                    Fill&& fill, Arrays*... arrays) {
+    std::size_t total = 0;
+    for (const auto& r : rows) total += r.second;
+    if (total == 0) return;
+    auto grow = [&](auto* a) { if (a) a->resize(size + total); };
+    (grow(arrays), ...);
+    // From the last row down: the entries after row r move up by the new entries of the rows
+    // up to r (one move per stretch between such rows).
+    std::size_t shift = total, end = size;
+    for (std::size_t g = rows.size(); g-- > 0;) {
+        const std::size_t from = offset[rows[g].first + 1];
+        auto up = [&](auto* a) {
+            if (a) std::move_backward(a->begin() + std::ptrdiff_t(from), a->begin() + std::ptrdiff_t(end), a->begin() + std::ptrdiff_t(end + shift));
+        };
+        (up(arrays), ...);
+        shift -= rows[g].second;
+        end = from;
+    }
+    std::size_t g = 0, acc = 0;
+    const std::size_t N = offset.size() - 1;
+    for (std::size_t i = 0; i < N; ++i) {
+        offset[i] += Index(acc);
+        if (g < rows.size() && rows[g].first == i) acc += rows[g++].second;
+    }
+    offset[N] += Index(acc);
+    for (const auto& r : rows) fill(r.first, std::size_t(offset[r.first + 1]) - r.second, std::size_t(r.second));
+}
+
+/// The array, or null where the lists do not have it.
+template <class V>
+V* if_present(V& v, bool present) { return present ? &v : nullptr; }
+
+}  // namespace
+
+void Simulation::lists_update() {
+    std::size_t total = 0;
+    for (std::size_t t = 0; t < ws_->nmovers.size(); ++t) total += ws_->nmovers[t];
+    const std::size_t N = p_.size();
+    const bool local = model_.local_update_max > 0 && total <= model_.local_update_max && !model_.domain.any_periodic() &&
+                       share_.size() == N && x_at_build_.size() == N && pairs_.offset.size() == N + 1 &&
+                       wlist_.offset.size() == N + 1 && 16 * local_added_ <= pairs_.pairs();
+    if (!local) {
+        list_rebuild();
+        return;
+    }
+    // The movers of the drift, in ascending order (each thread's rows follow the last one's).
+    std::vector<Index> movers;
+    movers.reserve(total);
+    for (std::size_t t = 0; t < ws_->nmovers.size(); ++t)
+        movers.insert(movers.end(), ws_->movers[t].begin(), ws_->movers[t].begin() + std::ptrdiff_t(ws_->nmovers[t]));
+    update_movers(movers);
+}
+
+void ReferenceGrid::build(const std::vector<Vec3>& x, const std::vector<double>& radius, const std::vector<double>& share) {
+    // Cells of twice the largest extended radius: a mover's partners lie in the 3 x 3 x 3 cells
+    // around it (fewer, larger cells where a few particles span a large box).
+    const std::size_t N = x.size();
+    Vec3 hi = N ? x[0] : Vec3::Zero();
+    lo = hi;
+    emax = 0;
+    for (std::size_t i = 0; i < N; ++i) {
+        lo = lo.cwiseMin(x[i]);
+        hi = hi.cwiseMax(x[i]);
+        emax = std::max(emax, radius[i] + share[i]);
+    }
+    cell = std::max(2 * emax, 1e-9);
+    const Vec3 ext = hi - lo;
+    const double max_cells = std::max(8.0 * double(N), 4096.0);
+    auto cells_for = [&](double c) { return ((ext / c).array().floor() + 1.0).prod(); };
+    while (cells_for(cell) > max_cells) cell *= 1.25;
+    for (int a = 0; a < 3; ++a) n[a] = int(std::floor(ext[a] / cell)) + 1;
+    const std::size_t ncell = std::size_t(n[0]) * std::size_t(n[1]) * std::size_t(n[2]);
+    std::vector<Index> cell_of(N);
+    start.assign(ncell + 1, 0);
+    for (std::size_t i = 0; i < N; ++i) {
+        int c[3];
+        for (int a = 0; a < 3; ++a) c[a] = std::clamp(int(std::floor((x[i][a] - lo[a]) / cell)), 0, n[a] - 1);
+        cell_of[i] = Index((std::size_t(c[2]) * std::size_t(n[1]) + std::size_t(c[1])) * std::size_t(n[0]) + std::size_t(c[0]));
+        ++start[cell_of[i] + 1];
+    }
+    for (std::size_t k = 0; k < ncell; ++k) start[k + 1] += start[k];
+    items.resize(N);
+    std::vector<Index> fill(start.begin(), start.end() - 1);
+    for (std::size_t i = 0; i < N; ++i) items[fill[cell_of[i]]++] = Index(i);
+    valid = true;
+}
+
+void Simulation::update_movers(const std::vector<Index>& movers) {
+    // The lists stay valid if every pair not listed was at least its two extended radii apart
+    // at the two particles' last references, and neither has since moved more than its share
+    // (the references may be of different times). A mover takes its present position as its
+    // reference and a fresh share; its pairs now in reach join the loose pairs and its walls
+    // now in reach its wall row; the listed ones stay (a stale entry costs a distance test per
+    // step until the next build). Each search visits the cells around the mover only.
+    const auto t0 = Clock::now();
+    Workspace& ws = *ws_;
+    for (Index k : movers) {
+        x_at_build_[k] = p_.x[k];
+        share_[k] = fresh_share(k);
+    }
+    ReferenceGrid& g = ws.ref_grid;
+    auto& rel = ws.relisted;
+    if (!g.valid) {
+        g.build(x_at_build_, p_.radius, share_);
+        rel.clear();
+    } else {
+        std::vector<Index> merged;
+        merged.reserve(rel.size() + movers.size());
+        std::set_union(rel.begin(), rel.end(), movers.begin(), movers.end(), std::back_inserter(merged));
+        rel.swap(merged);
+    }
+    auto listed = [&](Index a, Index b) {
+        for (Index q = pairs_.offset[a]; q < pairs_.offset[a + 1]; ++q)
+            if (pairs_.j[q] == b) return true;
+        const auto lo = std::lower_bound(loose_.owner.begin(), loose_.owner.end(), a);
+        for (auto q = std::size_t(lo - loose_.owner.begin()); q < loose_.size() && loose_.owner[q] == a; ++q)
+            if (loose_.j[q] == b) return true;
+        return false;
+    };
+    // New pairs, each owned by its mover (a pair of two movers once, by the lower one), in
+    // ascending (owner, partner) order like the loose pairs.
+    std::vector<std::pair<Index, Index>> add;
+    std::vector<Index> cand;
+    for (Index k : movers) {
+        const Vec3 xk = x_at_build_[k];
+        const double ek = p_.radius[k] + share_[k];
+        cand.clear();
+        auto test = [&](Index j) {
+            const Vec3 d = x_at_build_[j] - xk;
+            const double cut = ek + p_.radius[j] + share_[j];
+            if ((d.x() * d.x() + d.y() * d.y()) + d.z() * d.z() < cut * cut && j != k) cand.push_back(j);
+        };
+        // The grid's particles at the references it was built with; those changed since, apart.
+        g.visit(xk, ek + g.emax, [&](Index j) {
+            if (!std::binary_search(rel.begin(), rel.end(), j)) test(j);
+        });
+        for (Index j : rel) test(j);
+        std::sort(cand.begin(), cand.end());
+        for (Index j : cand) {
+            if (j < k && std::binary_search(movers.begin(), movers.end(), j)) continue;
+            if (listed(k, j) || listed(j, k)) continue;
+            add.emplace_back(k, j);
+        }
+    }
+    if (!add.empty()) {
+        // Merged into the loose pairs (both sorted), new springs at rest.
+        LoosePairs out;
+        const std::size_t n = loose_.size() + add.size();
+        const bool h = parts_.tangential, r = parts_.rolling == RollingModel::epsd;
+        out.owner.reserve(n);
+        out.j.reserve(n);
+        if (h) out.hist.reserve(n);
+        if (r) out.rhist.reserve(n);
+        std::size_t q = 0, a = 0;
+        while (q < loose_.size() || a < add.size()) {
+            const bool old = a == add.size() ||
+                             (q < loose_.size() && std::make_pair(loose_.owner[q], loose_.j[q]) < add[a]);
+            if (old) {
+                out.owner.push_back(loose_.owner[q]);
+                out.j.push_back(loose_.j[q]);
+                if (h) out.hist.push_back(loose_.hist[q]);
+                if (r) out.rhist.push_back(loose_.rhist[q]);
+                ++q;
+            } else {
+                out.owner.push_back(add[a].first);
+                out.j.push_back(add[a].second);
+                if (h) out.hist.push_back(Vec3::Zero());
+                if (r) out.rhist.push_back(Vec3::Zero());
+                ++a;
+            }
+        }
+        loose_ = std::move(out);
+    }
+    // New walls in reach of each mover, at the end of its wall row.
+    std::vector<std::uint16_t> add_w, W;
+    std::vector<Index> add_e, E, tris;
+    std::vector<std::pair<Index, Index>> wrow;
+    for (Index k : movers) {
+        W.clear();
+        E.clear();
+        wall_candidates(p_.x[k], p_.radius[k] + share_[k], model_.walls, W, E, tris);
+        Index n = 0;
+        for (std::size_t c = 0; c < W.size(); ++c) {
+            bool have = false;
+            for (Index q = wlist_.offset[k]; q < wlist_.offset[k + 1] && !have; ++q)
+                have = wlist_.wall[q] == W[c] && wlist_.elem[q] == E[c];
+            if (have) continue;
+            add_w.push_back(W[c]);
+            add_e.push_back(E[c]);
+            ++n;
+        }
+        if (n) wrow.emplace_back(k, n);
+    }
+    if (!add_w.empty()) {
+        const bool wh = parts_.tangential, wr = parts_.rolling == RollingModel::epsd;
+        std::size_t next = 0;
+        append_to_rows(
+            wlist_.offset, wrow, wlist_.wall.size(),
+            [&](Index, std::size_t at, std::size_t n) {
+                for (std::size_t q = 0; q < n; ++q, ++next) {
+                    wlist_.wall[at + q] = add_w[next];
+                    wlist_.elem[at + q] = add_e[next];
+                    if (wh) wlist_.hist[at + q].setZero();
+                    if (wr) wlist_.rhist[at + q].setZero();
+                }
+            },
+            &wlist_.wall, &wlist_.elem, if_present(wlist_.hist, wh), if_present(wlist_.rhist, wr));
+        balance_rows();  // the row blocks follow the lists (as a resumed run sets them)
+    }
+    local_added_ += add.size() + add_w.size();
+    skin_used_ = false;
+    ++prof_.local_updates;
+    prof_.movers += movers.size();
+    prof_.list_rebuild += seconds_since(t0);
+}
+
+void Simulation::fold_loose_pairs() {
+    ws_->ref_grid.valid = false;
+    ws_->relisted.clear();
+    if (loose_.owner.empty()) return;
+    std::vector<std::pair<Index, Index>> rows;
+    for (std::size_t q = 0; q < loose_.size(); ++q) {
+        if (rows.empty() || rows.back().first != loose_.owner[q]) rows.emplace_back(loose_.owner[q], 0);
+        ++rows.back().second;
+    }
+    const bool h = parts_.tangential, r = parts_.rolling == RollingModel::epsd;
+    std::size_t next = 0;
+    append_to_rows(
+        pairs_.offset, rows, pairs_.j.size(),
+        [&](Index, std::size_t at, std::size_t n) {
+            for (std::size_t q = 0; q < n; ++q, ++next) {
+                pairs_.j[at + q] = loose_.j[next];
+                if (h) pairs_.hist[at + q] = loose_.hist[next];
+                if (r) pairs_.rhist[at + q] = loose_.rhist[next];
+            }
+        },
+        &pairs_.j, if_present(pairs_.hist, h), if_present(pairs_.rhist, r));
+    loose_ = LoosePairs{};
 }
 
 void Simulation::permute_particles(const std::vector<Index>& order) {
@@ -203,6 +462,41 @@ void Simulation::compact_lists(const std::vector<char>& keep, const std::vector<
         ++row;
     }
     pairs_.offset[row] = Index(w);
+    {
+        // The loose pairs: renumbered (the order holds), those of removed particles dropped.
+        std::size_t lw = 0;
+        for (std::size_t q = 0; q < loose_.size(); ++q) {
+            if (!keep[loose_.owner[q]] || !keep[loose_.j[q]]) continue;
+            loose_.owner[lw] = Index(old_to_new[loose_.owner[q]]);
+            loose_.j[lw] = Index(old_to_new[loose_.j[q]]);
+            if (!loose_.hist.empty()) loose_.hist[lw] = loose_.hist[q];
+            if (!loose_.rhist.empty()) loose_.rhist[lw] = loose_.rhist[q];
+            ++lw;
+        }
+        loose_.owner.resize(lw);
+        loose_.j.resize(lw);
+        if (!loose_.hist.empty()) loose_.hist.resize(lw);
+        if (!loose_.rhist.empty()) loose_.rhist.resize(lw);
+        // The local updates' grid keeps its cells: the survivors renumbered in place.
+        ReferenceGrid& g = ws_->ref_grid;
+        if (g.valid) {
+            std::size_t gw = 0;
+            const std::size_t ncell = g.start.size() - 1;
+            for (std::size_t c = 0; c < ncell; ++c) {
+                const Index qb = g.start[c], qe = g.start[c + 1];
+                g.start[c] = Index(gw);
+                for (Index q = qb; q < qe; ++q)
+                    if (keep[g.items[q]]) g.items[gw++] = Index(old_to_new[g.items[q]]);
+            }
+            g.start[ncell] = Index(gw);
+            g.items.resize(gw);
+        }
+        auto& rel = ws_->relisted;
+        std::size_t rw = 0;
+        for (Index i : rel)
+            if (keep[i]) rel[rw++] = Index(old_to_new[i]);
+        rel.resize(rw);
+    }
     pairs_.offset.resize(row + 1);
     pairs_.j.resize(w);
     if (tang) pairs_.hist.resize(w);

@@ -138,6 +138,21 @@ void Simulation::pair_contacts() {
         rows.body.iinv = p_.inv_inertia.data(); rows.body.hist = hist; rows.body.rhist = rhist;
         if (rec) rows.run<true>(pairs_.offset[b], pairs_.offset[e]);
         else rows.run<false>(pairs_.offset[b], pairs_.offset[e]);
+        // The loose pairs of the thread's rows (local list updates since the last build).
+        if (!loose_.j.empty()) {
+            const auto lb = std::lower_bound(loose_.owner.begin(), loose_.owner.end(), Index(b));
+            const auto le = std::lower_bound(lb, loose_.owner.end(), Index(e));
+            if (lb != le) {
+                double* lh = parts_.tangential ? raw(loose_.hist) : nullptr;
+                double* lr = parts_.rolling == RollingModel::epsd ? raw(loose_.rhist) : nullptr;
+                rows.hist = lh; rows.rhist = lr;
+                rows.src.owner = loose_.owner.data(); rows.src.j = loose_.j.data(); rows.src.hist = lh; rows.src.rhist = lr;
+                rows.body.hist = lh; rows.body.rhist = lr;
+                const Index kb = Index(lb - loose_.owner.begin()), ke = Index(le - loose_.owner.begin());
+                if (rec) rows.run<true>(kb, ke);
+                else rows.run<false>(kb, ke);
+            }
+        }
         ws.ghosts[tid].swap(ghosts);
         ws.max_overlap[tid] = rows.maxov;
         ws.max_overlap_at[tid] = rows.maxat;

@@ -58,17 +58,21 @@ void Simulation::setup_constants() {
     parts_.clamp_normal = model_.clamp_normal_force;
     if (parts_.tangential && !had_tangential) {
         pairs_.hist.assign(pairs_.j.size(), Vec3::Zero());
+        loose_.hist.assign(loose_.j.size(), Vec3::Zero());
         wlist_.hist.assign(wlist_.wall.size(), Vec3::Zero());
     } else if (!parts_.tangential) {
         pairs_.hist.clear(); pairs_.hist.shrink_to_fit();
+        loose_.hist.clear(); loose_.hist.shrink_to_fit();
         wlist_.hist.clear(); wlist_.hist.shrink_to_fit();
     }
     // The rolling springs exist only with the epsd model (a scene without it pays nothing).
     if (parts_.rolling == RollingModel::epsd && (had_rolling != RollingModel::epsd || pairs_.rhist.size() != pairs_.j.size())) {
         pairs_.rhist.assign(pairs_.j.size(), Vec3::Zero());
+        loose_.rhist.assign(loose_.j.size(), Vec3::Zero());
         wlist_.rhist.assign(wlist_.wall.size(), Vec3::Zero());
     } else if (parts_.rolling != RollingModel::epsd) {
         pairs_.rhist.clear(); pairs_.rhist.shrink_to_fit();
+        loose_.rhist.clear(); loose_.rhist.shrink_to_fit();
         wlist_.rhist.clear(); wlist_.rhist.shrink_to_fit();
     }
     // The kernel and the stages compiled for exactly the parts this scene uses.

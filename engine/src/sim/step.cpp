@@ -19,6 +19,7 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 StepStatus Simulation::step() {
     drift();
     if (need_rebuild_) list_rebuild();
+    else if (skin_used_) lists_update();
     force_pass(&Simulation::gravity_and_kick);
     check_guards();
     return report_.status;
@@ -26,6 +27,7 @@ StepStatus Simulation::step() {
 
 void Simulation::compute_forces() {
     if (need_rebuild_) list_rebuild();
+    else if (skin_used_) lists_update();
     force_pass(&Simulation::gravity);
 }
 
@@ -45,9 +47,20 @@ void Simulation::drift() {
     da.half = 0.5 * model_.dt;
     da.dt = model_.dt;
     const simd::DriftFn stage = ws_->stages->drift;
-    ws_->moved.assign(pool_->size(), 0);
-    for_rows(N, [&](std::size_t b, std::size_t e, int tid) { ws_->moved[tid] = stage(da, b, e); });
-    for (char m : ws_->moved) need_rebuild_ |= (m != 0);
+    // The movers are recorded where the lists may be updated for them alone (lists_update).
+    const std::size_t cap = model_.local_update_max > 0 && share ? model_.local_update_max + 1 : 0;
+    const auto T = std::size_t(pool_->size());
+    ws_->nmovers.assign(T, 0);
+    if (ws_->movers.size() < T) ws_->movers.resize(T);
+    for_rows(N, [&](std::size_t b, std::size_t e, int tid) {
+        simd::DriftArgs a = da;
+        auto& m = ws_->movers[std::size_t(tid)];
+        if (m.size() < cap) m.resize(cap);
+        a.movers = m.data();
+        a.cap = cap;
+        ws_->nmovers[std::size_t(tid)] = stage(a, b, e);
+    });
+    for (std::size_t n : ws_->nmovers) skin_used_ |= (n != 0);
     ws_->forces_zeroed = true;
     time_ += model_.dt;
     ++steps_;

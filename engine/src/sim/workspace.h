@@ -6,7 +6,9 @@
 #include "hopper/simulation.h"
 #include "simd/stages.h"
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <memory>
 #include <vector>
 
@@ -18,6 +20,35 @@ struct ContactGhost {
     Index j;
     Vec3 f, t;
     double fs;  ///< force magnitude (force recording)
+};
+
+/// The cells of the particles' list references (x_at_build, extended radii) at one moment: where
+/// the local list updates look for a mover's new partners (lists.cpp). Built at the first
+/// update after a build or a compaction; the references that change after it are listed apart
+/// (Workspace::relisted).
+struct ReferenceGrid {
+    bool valid = false;
+    Vec3 lo = Vec3::Zero();
+    double cell = 0;
+    double emax = 0;  ///< the largest extended radius in the grid
+    std::array<int, 3> n{1, 1, 1};
+    std::vector<Index> start, items;
+
+    void build(const std::vector<Vec3>& x, const std::vector<double>& radius, const std::vector<double>& share);
+    /// fn(j) for every particle of the cells that the cube x +- reach touches.
+    template <class F>
+    void visit(const Vec3& x, double reach, F&& fn) const {
+        int c0[3], c1[3];
+        for (int a = 0; a < 3; ++a) {
+            c0[a] = std::clamp(int(std::floor((x[a] - reach - lo[a]) / cell)), 0, n[a] - 1);
+            c1[a] = std::clamp(int(std::floor((x[a] + reach - lo[a]) / cell)), 0, n[a] - 1);
+        }
+        for (int z = c0[2]; z <= c1[2]; ++z)
+            for (int y = c0[1]; y <= c1[1]; ++y) {
+                const std::size_t row = (std::size_t(z) * std::size_t(n[1]) + std::size_t(y)) * std::size_t(n[0]);
+                for (Index q = start[row + std::size_t(c0[0])]; q < start[row + std::size_t(c1[0]) + 1]; ++q) fn(items[q]);
+            }
+    }
 };
 
 struct Simulation::Workspace {
@@ -35,7 +66,14 @@ struct Simulation::Workspace {
     std::vector<Index> max_overlap_at;
     std::vector<std::size_t> contacts;
     std::vector<char> nonfinite;
-    std::vector<char> moved;
+    /// The drift's movers (particles past their share of the skin), per thread: their count
+    /// and the first Model::local_update_max + 1 of them.
+    std::vector<std::size_t> nmovers;
+    std::vector<std::vector<std::uint32_t>> movers;
+    /// The local list updates' grid, and the particles whose reference changed since it was
+    /// built (ascending).
+    ReferenceGrid ref_grid;
+    std::vector<Index> relisted;
     /// The drift has zeroed the forces and torques for the force pass (no pass of its own).
     bool forces_zeroed = false;
 

@@ -5,14 +5,16 @@
 // components by a permute. Compiled with -ffp-contract=off.
 #include "simd/stages.h"
 
+#include <algorithm>
+
 #ifdef HOPPER_SIMD_AVX512
 #include "simd/avx512.h"
 #endif
 
 namespace hopper::simd {
 
-bool drift_scalar(const DriftArgs& a, std::size_t b, std::size_t e) {
-    bool moved = false;
+std::size_t drift_scalar(const DriftArgs& a, std::size_t b, std::size_t e) {
+    std::size_t moved = 0;
     for (std::size_t i = b; i < e; ++i) {
         const double hm = a.half * a.im[i], hi = a.half * a.ii[i];
         double* v = a.v + 3 * i; double* w = a.w + 3 * i; double* f = a.f + 3 * i; double* t = a.t + 3 * i;
@@ -27,7 +29,10 @@ bool drift_scalar(const DriftArgs& a, std::size_t b, std::size_t e) {
         }
         // Each particle against its own share of the skin (the adaptive skin) or skin/2.
         const double s2 = a.share ? a.share[i] * a.share[i] : a.trigger;
-        moved |= (dd[0] * dd[0] + dd[1] * dd[1]) + dd[2] * dd[2] > s2;
+        if ((dd[0] * dd[0] + dd[1] * dd[1]) + dd[2] * dd[2] > s2) {
+            if (moved < a.cap) a.movers[moved] = std::uint32_t(i);
+            ++moved;
+        }
     }
     return moved;
 }
@@ -60,9 +65,9 @@ static inline void spread3(__m512d a, __m512d& e0, __m512d& e1, __m512d& e2) {
 }
 
 HOPPER_AVX512_TARGET
-bool drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e) {
+std::size_t drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e) {
     const __m512d h = _mm512_set1_pd(a.half), dt = _mm512_set1_pd(a.dt), zero = _mm512_setzero_pd();
-    __mmask8 any = 0;
+    std::size_t moved = 0;
     std::size_t i = b;
     for (; i + 8 <= e; i += 8) {
         __m512d m0, m1, m2, n0, n1, n2;
@@ -93,11 +98,19 @@ bool drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e) {
         const __m512d d2sum = _mm512_add_pd(_mm512_add_pd(sx, sy), sz);
         __m512d lim = _mm512_set1_pd(a.trigger);
         if (a.share) { const __m512d sh = _mm512_loadu_pd(a.share + i); lim = _mm512_mul_pd(sh, sh); }
-        any |= _mm512_cmp_pd_mask(d2sum, lim, _CMP_GT_OQ);
+        // (rare: a particle has used its share) the movers, in ascending order
+        if (const __mmask8 m = _mm512_cmp_pd_mask(d2sum, lim, _CMP_GT_OQ))
+            for (int l = 0; l < 8; ++l)
+                if (m & (1u << l)) {
+                    if (moved < a.cap) a.movers[moved] = std::uint32_t(i + l);
+                    ++moved;
+                }
     }
-    // The tail (fewer than eight particles): the scalar twin.
-    const bool tail = drift_scalar(a, i, e);
-    return (any != 0) || tail;
+    // The tail (fewer than eight particles): the scalar twin, its movers after these.
+    DriftArgs t = a;
+    t.movers = a.movers + std::min(moved, a.cap);
+    t.cap = a.cap - std::min(moved, a.cap);
+    return moved + drift_scalar(t, i, e);
 }
 
 HOPPER_AVX512_TARGET

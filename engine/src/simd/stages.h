@@ -66,14 +66,17 @@ using PairGatherFn = void (*)(PairBatch& b, const BodySource& src);
 using PairStoreFn = double (*)(const PairBatch& b, double* hist, double* rhist, double maxov, int& at);
 
 /// Drift of the particles [b, e): v += dt/2 f/m, w += dt/2 t/I, f = t = 0, x += dt v; returns
-/// whether one has moved further from its position at the build than its share of the skin
-/// (share[i], or sqrt(trigger) with share null). Vec3 arrays as 3 doubles per particle.
+/// how many have moved further from their position at the build than their share of the skin
+/// (share[i], or sqrt(trigger) with share null), and writes the first `cap` of them, in
+/// ascending order, to movers (null: none written). Vec3 arrays as 3 doubles per particle.
 struct DriftArgs {
     double *x, *v, *w, *f, *t;
     const double *x0, *im, *ii, *share;
     double trigger, half, dt;
+    std::uint32_t* movers = nullptr;
+    std::size_t cap = 0;
 };
-using DriftFn = bool (*)(const DriftArgs& a, std::size_t b, std::size_t e);
+using DriftFn = std::size_t (*)(const DriftArgs& a, std::size_t b, std::size_t e);
 
 /// Gravity and the closing half kick of the particles [b, e): f += m g, v += dt/2 f/m,
 /// w += dt/2 t/I; returns whether a velocity is not finite.
@@ -98,7 +101,7 @@ using RunScanFn = std::size_t (*)(const double* x, const double* e, std::uint32_
 std::uint32_t pack_scalar(PairBatch& b, const PairSource& src, std::uint32_t k, std::uint32_t kend);
 void gather_scalar(PairBatch& b, const BodySource& src);
 double store_scalar(const PairBatch& b, double* hist, double* rhist, double maxov, int& at);
-bool drift_scalar(const DriftArgs& a, std::size_t b, std::size_t e);
+std::size_t drift_scalar(const DriftArgs& a, std::size_t b, std::size_t e);
 bool kick_scalar(const KickArgs& a, std::size_t b, std::size_t e);
 std::size_t run_scan_scalar(const double* x, const double* e, std::uint32_t qb, std::uint32_t qe, std::uint32_t i,
                             std::uint32_t* out, std::size_t nrow);
@@ -109,7 +112,7 @@ std::size_t run_scan_scalar(const double* x, const double* e, std::uint32_t qb, 
 std::uint32_t pack_avx512(PairBatch& b, const PairSource& src, std::uint32_t k, std::uint32_t kend);
 void gather_avx512(PairBatch& b, const BodySource& src);
 double store_avx512(const PairBatch& b, double* hist, double* rhist, double maxov, int& at);
-bool drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e);
+std::size_t drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e);
 bool kick_avx512(const KickArgs& a, std::size_t b, std::size_t e);
 std::size_t run_scan_avx512(const double* x, const double* e, std::uint32_t qb, std::uint32_t qe, std::uint32_t i,
                             std::uint32_t* out, std::size_t nrow);
