@@ -172,7 +172,6 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
     local_added_ = std::size_t(added);
     ws_->forces_zeroed = false;
     ws_->ref_grid.valid = false;  // built anew at the first local update (the same cells' contents)
-    ws_->relisted.clear();
     if (relist) {
         skin_ = default_skin();
         need_rebuild_ = true;

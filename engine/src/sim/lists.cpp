@@ -9,7 +9,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <iterator>
 
 namespace hopper {
 
@@ -181,19 +180,43 @@ void ReferenceGrid::build(const std::vector<Vec3>& x, const std::vector<double>&
     while (cells_for(cell) > max_cells) cell *= 1.25;
     for (int a = 0; a < 3; ++a) n[a] = int(std::floor(ext[a] / cell)) + 1;
     const std::size_t ncell = std::size_t(n[0]) * std::size_t(n[1]) * std::size_t(n[2]);
-    std::vector<Index> cell_of(N);
+    std::vector<Index> cells(N);
     start.assign(ncell + 1, 0);
     for (std::size_t i = 0; i < N; ++i) {
-        int c[3];
-        for (int a = 0; a < 3; ++a) c[a] = std::clamp(int(std::floor((x[i][a] - lo[a]) / cell)), 0, n[a] - 1);
-        cell_of[i] = Index((std::size_t(c[2]) * std::size_t(n[1]) + std::size_t(c[1])) * std::size_t(n[0]) + std::size_t(c[0]));
-        ++start[cell_of[i] + 1];
+        cells[i] = cell_of(x[i]);
+        ++start[cells[i] + 1];
     }
     for (std::size_t k = 0; k < ncell; ++k) start[k + 1] += start[k];
     items.resize(N);
     std::vector<Index> fill(start.begin(), start.end() - 1);
-    for (std::size_t i = 0; i < N; ++i) items[fill[cell_of[i]]++] = Index(i);
+    for (std::size_t i = 0; i < N; ++i) items[fill[cells[i]]++] = Index(i);
+    moved.assign(N, 0);
+    filed.clear();
+    rel.clear();
+    apart.clear();
     valid = true;
+}
+
+void ReferenceGrid::relist(const std::vector<Index>& changed, const std::vector<Vec3>& x, const std::vector<double>& radius,
+                           const std::vector<double>& share) {
+    if (16 * (rel.size() + changed.size()) > items.size()) {
+        build(x, radius, share);
+        return;
+    }
+    if (filed.size() != moved.size()) filed.resize(moved.size());
+    for (Index k : changed) {
+        emax = std::max(emax, radius[k] + share[k]);
+        const Index c = cell_of(x[k]);
+        if (moved[k]) {
+            if (filed[k] == c) continue;
+            apart.erase(std::lower_bound(apart.begin(), apart.end(), std::make_pair(filed[k], k)));
+        } else {
+            moved[k] = 1;
+            rel.push_back(k);
+        }
+        filed[k] = c;
+        apart.insert(std::lower_bound(apart.begin(), apart.end(), std::make_pair(c, k)), std::make_pair(c, k));
+    }
 }
 
 void Simulation::update_movers(const std::vector<Index>& movers) {
@@ -210,16 +233,8 @@ void Simulation::update_movers(const std::vector<Index>& movers) {
         share_[k] = fresh_share(k);
     }
     ReferenceGrid& g = ws.ref_grid;
-    auto& rel = ws.relisted;
-    if (!g.valid) {
-        g.build(x_at_build_, p_.radius, share_);
-        rel.clear();
-    } else {
-        std::vector<Index> merged;
-        merged.reserve(rel.size() + movers.size());
-        std::set_union(rel.begin(), rel.end(), movers.begin(), movers.end(), std::back_inserter(merged));
-        rel.swap(merged);
-    }
+    if (!g.valid) g.build(x_at_build_, p_.radius, share_);
+    else g.relist(movers, x_at_build_, p_.radius, share_);
     auto listed = [&](Index a, Index b) {
         for (Index q = pairs_.offset[a]; q < pairs_.offset[a + 1]; ++q)
             if (pairs_.j[q] == b) return true;
@@ -241,11 +256,7 @@ void Simulation::update_movers(const std::vector<Index>& movers) {
             const double cut = ek + p_.radius[j] + share_[j];
             if ((d.x() * d.x() + d.y() * d.y()) + d.z() * d.z() < cut * cut && j != k) cand.push_back(j);
         };
-        // The grid's particles at the references it was built with; those changed since, apart.
-        g.visit(xk, ek + g.emax, [&](Index j) {
-            if (!std::binary_search(rel.begin(), rel.end(), j)) test(j);
-        });
-        for (Index j : rel) test(j);
+        g.visit(xk, ek + g.emax, test);
         std::sort(cand.begin(), cand.end());
         for (Index j : cand) {
             if (j < k && std::binary_search(movers.begin(), movers.end(), j)) continue;
@@ -327,7 +338,6 @@ void Simulation::update_movers(const std::vector<Index>& movers) {
 
 void Simulation::fold_loose_pairs() {
     ws_->ref_grid.valid = false;
-    ws_->relisted.clear();
     if (loose_.owner.empty()) return;
     std::vector<std::pair<Index, Index>> rows;
     for (std::size_t q = 0; q < loose_.size(); ++q) {
@@ -490,12 +500,21 @@ void Simulation::compact_lists(const std::vector<char>& keep, const std::vector<
             }
             g.start[ncell] = Index(gw);
             g.items.resize(gw);
+            std::size_t rw = 0;
+            for (Index i : g.rel)
+                if (keep[i]) g.rel[rw++] = Index(old_to_new[i]);
+            g.rel.resize(rw);
+            std::size_t mw = 0;
+            if (g.filed.size() != g.moved.size()) g.filed.resize(g.moved.size());
+            for (std::size_t i = 0; i < keep.size(); ++i)
+                if (keep[i]) { g.moved[mw] = g.moved[i]; g.filed[mw] = g.filed[i]; ++mw; }
+            g.moved.resize(mw);
+            g.filed.resize(mw);
+            std::size_t aw = 0;
+            for (const auto& [c, i] : g.apart)
+                if (keep[i]) g.apart[aw++] = {c, Index(old_to_new[i])};
+            g.apart.resize(aw);  // still sorted: the renumbering keeps the order
         }
-        auto& rel = ws_->relisted;
-        std::size_t rw = 0;
-        for (Index i : rel)
-            if (keep[i]) rel[rw++] = Index(old_to_new[i]);
-        rel.resize(rw);
     }
     pairs_.offset.resize(row + 1);
     pairs_.j.resize(w);

@@ -24,18 +24,31 @@ struct ContactGhost {
 
 /// The cells of the particles' list references (x_at_build, extended radii) at one moment: where
 /// the local list updates look for a mover's new partners (lists.cpp). Built at the first
-/// update after a build or a compaction; the references that change after it are listed apart
-/// (Workspace::relisted).
+/// update after a build (renumbered, not rebuilt, when particles are removed); the particles
+/// whose reference changed since are flagged and kept apart, in cells of their new reference.
 struct ReferenceGrid {
     bool valid = false;
     Vec3 lo = Vec3::Zero();
     double cell = 0;
-    double emax = 0;  ///< the largest extended radius in the grid
+    double emax = 0;  ///< the largest extended radius of any particle since the build
     std::array<int, 3> n{1, 1, 1};
     std::vector<Index> start, items;
+    std::vector<char> moved;                    ///< per particle: its reference changed since the build
+    std::vector<Index> filed;                   ///< per particle: its cell in apart (where moved)
+    std::vector<Index> rel;                     ///< those particles
+    std::vector<std::pair<Index, Index>> apart; ///< (cell, particle) of those, sorted
 
     void build(const std::vector<Vec3>& x, const std::vector<double>& radius, const std::vector<double>& share);
-    /// fn(j) for every particle of the cells that the cube x +- reach touches.
+    /// Flags the particles whose reference changed and files them by their new reference (all
+    /// anew when they are many: then the grid is built again instead).
+    void relist(const std::vector<Index>& changed, const std::vector<Vec3>& x, const std::vector<double>& radius,
+                const std::vector<double>& share);
+    Index cell_of(const Vec3& x) const {
+        int c[3];
+        for (int a = 0; a < 3; ++a) c[a] = std::clamp(int(std::floor((x[a] - lo[a]) / cell)), 0, n[a] - 1);
+        return Index((std::size_t(c[2]) * std::size_t(n[1]) + std::size_t(c[1])) * std::size_t(n[0]) + std::size_t(c[0]));
+    }
+    /// fn(j) for every particle filed in the cells that the cube x +- reach touches, once each.
     template <class F>
     void visit(const Vec3& x, double reach, F&& fn) const {
         int c0[3], c1[3];
@@ -46,7 +59,12 @@ struct ReferenceGrid {
         for (int z = c0[2]; z <= c1[2]; ++z)
             for (int y = c0[1]; y <= c1[1]; ++y) {
                 const std::size_t row = (std::size_t(z) * std::size_t(n[1]) + std::size_t(y)) * std::size_t(n[0]);
-                for (Index q = start[row + std::size_t(c0[0])]; q < start[row + std::size_t(c1[0]) + 1]; ++q) fn(items[q]);
+                const Index cb = Index(row + std::size_t(c0[0])), ce = Index(row + std::size_t(c1[0]));
+                for (Index q = start[cb]; q < start[ce + 1]; ++q)
+                    if (!moved[items[q]]) fn(items[q]);
+                if (apart.empty()) continue;
+                auto it = std::lower_bound(apart.begin(), apart.end(), std::make_pair(cb, Index(0)));
+                for (; it != apart.end() && it->first <= ce; ++it) fn(it->second);
             }
     }
 };
@@ -70,10 +88,8 @@ struct Simulation::Workspace {
     /// and the first Model::local_update_max + 1 of them.
     std::vector<std::size_t> nmovers;
     std::vector<std::vector<std::uint32_t>> movers;
-    /// The local list updates' grid, and the particles whose reference changed since it was
-    /// built (ascending).
+    /// The local list updates' grid.
     ReferenceGrid ref_grid;
-    std::vector<Index> relisted;
     /// The drift has zeroed the forces and torques for the force pass (no pass of its own).
     bool forces_zeroed = false;
 
