@@ -147,7 +147,9 @@ void Simulation::open_due_gates() {
 }
 
 std::size_t Simulation::scratch_bytes() const {
-    return x_at_build_.capacity() * sizeof(Vec3) + share_.capacity() * sizeof(double) + ws_->bytes();
+    return x_at_build_.capacity() * sizeof(Vec3) + share_.capacity() * sizeof(double) + ws_->bytes() +
+           (loose_.owner.capacity() + loose_.j.capacity()) * sizeof(Index) +
+           (loose_.hist.capacity() + loose_.rhist.capacity()) * sizeof(Vec3);
 }
 
 }  // namespace hopper

@@ -115,6 +115,10 @@ struct Simulation::Workspace {
                         perm_d.capacity() * sizeof(double) + perm_u16.capacity() * sizeof(std::uint16_t) +
                         perm_u32.capacity() * sizeof(std::uint32_t) + batch.size() * sizeof(simd::PairBatch);
         for (const auto& v : ghosts) b += v.capacity() * sizeof(Ghost);
+        for (const auto& v : movers) b += v.capacity() * sizeof(std::uint32_t);
+        b += (ref_grid.start.capacity() + ref_grid.items.capacity() + ref_grid.filed.capacity() + ref_grid.rel.capacity()) *
+                 sizeof(Index) +
+             ref_grid.moved.capacity() + ref_grid.apart.capacity() * sizeof(std::pair<Index, Index>);
         return b;
     }
 };
