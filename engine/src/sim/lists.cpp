@@ -191,29 +191,25 @@ void ReferenceGrid::build(const std::vector<Vec3>& x, const std::vector<double>&
     std::vector<Index> fill(start.begin(), start.end() - 1);
     for (std::size_t i = 0; i < N; ++i) items[fill[cells[i]]++] = Index(i);
     moved.assign(N, 0);
-    filed.clear();
-    rel.clear();
+    filed.assign(N, 0);
     apart.clear();
     valid = true;
 }
 
 void ReferenceGrid::relist(const std::vector<Index>& changed, const std::vector<Vec3>& x, const std::vector<double>& radius,
                            const std::vector<double>& share) {
-    if (16 * (rel.size() + changed.size()) > items.size()) {
+    if (16 * (apart.size() + changed.size()) > items.size()) {
         build(x, radius, share);
         return;
     }
-    if (filed.size() != moved.size()) filed.resize(moved.size());
     for (Index k : changed) {
         emax = std::max(emax, radius[k] + share[k]);
         const Index c = cell_of(x[k]);
         if (moved[k]) {
             if (filed[k] == c) continue;
             apart.erase(std::lower_bound(apart.begin(), apart.end(), std::make_pair(filed[k], k)));
-        } else {
-            moved[k] = 1;
-            rel.push_back(k);
         }
+        moved[k] = 1;
         filed[k] = c;
         apart.insert(std::lower_bound(apart.begin(), apart.end(), std::make_pair(c, k)), std::make_pair(c, k));
     }
@@ -500,12 +496,7 @@ void Simulation::compact_lists(const std::vector<char>& keep, const std::vector<
             }
             g.start[ncell] = Index(gw);
             g.items.resize(gw);
-            std::size_t rw = 0;
-            for (Index i : g.rel)
-                if (keep[i]) g.rel[rw++] = Index(old_to_new[i]);
-            g.rel.resize(rw);
             std::size_t mw = 0;
-            if (g.filed.size() != g.moved.size()) g.filed.resize(g.moved.size());
             for (std::size_t i = 0; i < keep.size(); ++i)
                 if (keep[i]) { g.moved[mw] = g.moved[i]; g.filed[mw] = g.filed[i]; ++mw; }
             g.moved.resize(mw);

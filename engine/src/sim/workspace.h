@@ -35,8 +35,7 @@ struct ReferenceGrid {
     std::vector<Index> start, items;
     std::vector<char> moved;                    ///< per particle: its reference changed since the build
     std::vector<Index> filed;                   ///< per particle: its cell in apart (where moved)
-    std::vector<Index> rel;                     ///< those particles
-    std::vector<std::pair<Index, Index>> apart; ///< (cell, particle) of those, sorted
+    std::vector<std::pair<Index, Index>> apart; ///< (cell, particle) of those, each once, sorted
 
     void build(const std::vector<Vec3>& x, const std::vector<double>& radius, const std::vector<double>& share);
     /// Flags the particles whose reference changed and files them by their new reference (all
@@ -116,7 +115,7 @@ struct Simulation::Workspace {
                         perm_u32.capacity() * sizeof(std::uint32_t) + batch.size() * sizeof(simd::PairBatch);
         for (const auto& v : ghosts) b += v.capacity() * sizeof(Ghost);
         for (const auto& v : movers) b += v.capacity() * sizeof(std::uint32_t);
-        b += (ref_grid.start.capacity() + ref_grid.items.capacity() + ref_grid.filed.capacity() + ref_grid.rel.capacity()) *
+        b += (ref_grid.start.capacity() + ref_grid.items.capacity() + ref_grid.filed.capacity()) *
                  sizeof(Index) +
              ref_grid.moved.capacity() + ref_grid.apart.capacity() * sizeof(std::pair<Index, Index>);
         return b;
