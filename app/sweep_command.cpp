@@ -15,6 +15,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -271,6 +272,152 @@ void rate_figure(const Study& st, const fs::path& out) {
         std::fprintf(stderr, "sweep: no rate figure: %s\n", err.c_str());
 }
 
+/// The seed's highlights (ii) to (iv), and (i) through the correlations' errors, across the
+/// finished cases in the order of their realised sigma/mu: each quantity's value per case (from
+/// OUT/<case>/analysis/analysis.json, written by the run's `output.analyze`, and summary.json),
+/// its change from the narrowest to the widest, how many of the steps between neighbouring
+/// widths go the way the seed states, and the verdict. Appended to study.md; OUT/highlights.csv.
+std::string highlights(const Study& st, const fs::path& out) {
+    struct Q {
+        const char* label;
+        const char* file;  // "analysis" or "summary"
+        const char* ptr;
+        int dec;
+        int seed_sign;          // +1: the seed says it grows with the width, -1: falls
+        bool absolute_change;   // the change as a difference (degrees, percentage points), else in %
+        bool magnitude;         // the trend of |value| (a correlation's error: over or under)
+        const char* highlight;  // the seed's highlight it tests
+    };
+    static const Q qs[] = {
+        {"discharge rate (kg/s)", "summary", "/discharge_rate_kg_s", 4, -1, false, false, "(ii) the rate falls"},
+        {"Beverloo error, number mean (%)", "summary", "/correlations/beverloo/number_mean/error_percent", 1, +1, true, true, "(i)"},
+        {"Beverloo error, d50 by mass (%)", "summary", "/correlations/beverloo/mass_median/error_percent", 1, +1, true, true, "(i)"},
+        {"Beverloo error, d32 (%)", "summary", "/correlations/beverloo/sauter_d32/error_percent", 1, +1, true, true, "(i)"},
+        {"Rose-Tanaka error, d32 (%)", "summary", "/correlations/rose_tanaka/sauter_d32/error_percent", 1, +1, true, true, "(i)"},
+        {"Fowler-Glastonbury error, d32 (%)", "summary", "/correlations/fowler_glastonbury/sauter_d32/error_percent", 1, +1, true, true, "(i)"},
+        {"Mankoc error, d32 (%)", "summary", "/correlations/mankoc/sauter_d32/error_percent", 1, +1, true, true, "(i)"},
+        {"velocity angle from the downward vertical, mass-weighted (deg)", "analysis", "/angle_particles_deg", 2, +1, true, false, "(ii)"},
+        {"the same of the binned mean vectors (deg)", "analysis", "/angle_map_deg", 2, +1, true, false, "(ii)"},
+        {"mean |v_r|, by mass (m/s)", "analysis", "/mean_abs_vr_m_s", 5, +1, false, false, "(iii)"},
+        {"mean |v_r|, by number (m/s)", "analysis", "/number_mean_abs_vr_m_s", 5, +1, false, false, "(iii)"},
+        {"mean |w_r|, by mass (rad/s)", "analysis", "/mean_abs_wr_rad_s", 3, +1, false, false, "(iii)"},
+        {"mean |w_r|, by number (rad/s)", "analysis", "/number_mean_abs_wr_rad_s", 3, +1, false, false, "(iii)"},
+        {"mean |w_z|, by mass (rad/s)", "analysis", "/mean_abs_wz_rad_s", 3, +1, false, false, "(iii)"},
+        {"mean |w_z|, by number (rad/s)", "analysis", "/number_mean_abs_wz_rad_s", 3, +1, false, false, "(iii)"},
+        {"collision force, mean (N)", "analysis", "/force_mean_N", 4, +1, false, false, "(iv)"},
+        {"collision force, 90th percentile (N)", "analysis", "/force_p90_N", 4, +1, false, false, "(iv)"},
+        {"fluctuation of the radial force profile at the cone height (N)", "analysis", "/profile_fluctuation_N", 4, +1, false, false, "(iv)"},
+    };
+    struct Case {
+        std::string name;
+        double cv;
+        json summary, analysis;
+    };
+    std::vector<Case> cs;
+    for (const auto& c : st.cases) {
+        if (inspect(out / c.name).state != State::done) continue;
+        auto s = read_json(out / c.name / "summary.json");
+        if (!s) continue;
+        auto a = read_json(out / c.name / "analysis" / "analysis.json");
+        cs.push_back({c.name, num(*s, "/psd/sigma_over_mu").value_or(0), *s, a ? *a : json::object()});
+    }
+    if (cs.size() < 2) return {};
+    std::stable_sort(cs.begin(), cs.end(), [](const Case& a, const Case& b) { return a.cv < b.cv; });
+    std::ostringstream md, csv;
+    md << "\n## The seed's highlights across the finished widths\n\n"
+          "Each quantity per case (the analysis window: the first half of the discharge by mass), its change from the "
+          "narrowest to the widest PSD, the steps between neighbouring widths that go the way the seed states, and the "
+          "verdict: **holds** when every step does, **holds overall** when the change does, **does not hold** when it goes "
+          "the other way. For the correlations (i) the steps and the change are those of the error's size.\n\n| quantity | highlight |";
+    csv << "quantity,highlight";
+    for (const auto& c : cs) {
+        char h[96];
+        std::snprintf(h, sizeof h, " %s (sigma/mu %.2f) |", c.name.c_str(), c.cv);
+        md << h;
+        csv << "," << c.name;
+    }
+    md << " change | steps the seed's way | verdict |\n|---|---|";
+    for (std::size_t k = 0; k < cs.size(); ++k) md << "---|";
+    md << "---|---|---|\n";
+    csv << ",change,steps_seed_way,steps,verdict\n";
+    for (const auto& q : qs) {
+        std::vector<std::optional<double>> v;
+        for (const auto& c : cs) v.push_back(num(std::string(q.file) == "summary" ? c.summary : c.analysis, q.ptr));
+        std::string label = q.label;  // a | of the label escaped for the Markdown table
+        for (std::size_t at = label.find('|'); at != std::string::npos; at = label.find('|', at + 2)) label.insert(at, "\\");
+        md << "| " << label << " | " << q.highlight << " |";
+        csv << "\"" << q.label << "\"," << q.highlight;
+        for (const auto& x : v) {
+            char b[48] = "";
+            if (x) std::snprintf(b, sizeof b, "%.*f", q.dec, *x);
+            md << " " << b << " |";
+            csv << "," << b;
+        }
+        // The change and the steps over the cases that have the quantity.
+        std::vector<double> have;
+        for (const auto& x : v)
+            if (x) have.push_back(q.magnitude ? std::abs(*x) : *x);
+        std::string change, steps, verdict;
+        if (have.size() >= 2) {
+            const double first = have.front(), last = have.back();
+            char b[64];
+            if (q.absolute_change) std::snprintf(b, sizeof b, "%+.*f", q.dec, last - first);
+            else if (first != 0) std::snprintf(b, sizeof b, "%+.1f %%", 100 * (last - first) / std::abs(first));
+            else std::snprintf(b, sizeof b, "n/a");
+            change = b;
+            int way = 0;
+            for (std::size_t k = 1; k < have.size(); ++k) way += (have[k] - have[k - 1]) * q.seed_sign > 0;
+            const int n = int(have.size()) - 1;
+            steps = std::to_string(way) + " of " + std::to_string(n);
+            const double d = (last - first) * q.seed_sign;
+            verdict = way == n ? "holds" : d > 0 ? "holds overall" : "does not hold";
+        }
+        md << " " << change << " | " << steps << " | " << verdict << " |\n";
+        csv << ",\"" << change << "\",\"" << steps << "\"," << verdict << "\n";
+    }
+    std::ofstream(out / "highlights.csv") << csv.str();
+    // Each highlight quantity relative to the narrowest width's: OUT/figures/highlights_vs_width.
+    struct Line {
+        const char* title;
+        const char* file;
+        const char* ptr;
+        const char* colour;
+    };
+    static const Line mass[] = {{"discharge rate", "summary", "/discharge_rate_kg_s", "#000000"},
+                                {"|v_r| by mass", "analysis", "/mean_abs_vr_m_s", "#1f77b4"},
+                                {"|w_r| by mass", "analysis", "/mean_abs_wr_rad_s", "#ff7f0e"},
+                                {"|w_z| by mass", "analysis", "/mean_abs_wz_rad_s", "#2ca02c"},
+                                {"collision force, mean", "analysis", "/force_mean_N", "#d62728"},
+                                {"force profile fluctuation", "analysis", "/profile_fluctuation_N", "#9467bd"}};
+    static const Line number[] = {{"|v_r| by number", "analysis", "/number_mean_abs_vr_m_s", "#1f77b4"},
+                                  {"|w_r| by number", "analysis", "/number_mean_abs_wr_rad_s", "#ff7f0e"},
+                                  {"|w_z| by number", "analysis", "/number_mean_abs_wz_rad_s", "#2ca02c"},
+                                  {"velocity angle (mass-weighted)", "analysis", "/angle_particles_deg", "#8c564b"}};
+    auto panel = [&](const char* title, const Line* lines, std::size_t n) {
+        fig::Panel p{title, "{/Symbol s}/{/Symbol m} (realised, by number)", "relative to the narrowest width", {}, false};
+        for (std::size_t k = 0; k < n; ++k) {
+            fig::Series se{lines[k].title, {}, {}, {}, "linespoints", lines[k].colour};
+            std::optional<double> ref;
+            for (const auto& c : cs)
+                if (auto v = num(std::string(lines[k].file) == "summary" ? c.summary : c.analysis, lines[k].ptr)) {
+                    if (!ref) ref = *v;
+                    if (*ref == 0) break;
+                    se.x.push_back(c.cv);
+                    se.y.push_back(*v / *ref);
+                }
+            if (se.x.size() >= 2) p.series.push_back(std::move(se));
+        }
+        return p;
+    };
+    std::string err;
+    if (!fig::write_figure(out / "figures" / "highlights_vs_width",
+                           {panel("The seed's highlights against the PSD width: rate and mass-weighted measures", mass, std::size(mass)),
+                            panel("Number-weighted measures (the many small spheres)", number, std::size(number))},
+                           err, 900, 900))
+        std::fprintf(stderr, "sweep: no highlights figure: %s\n", err.c_str());
+    return md.str();
+}
+
 int collect(const Study& st, const fs::path& out) {
     // (header, pointer into summary.json, scale, decimals)
     struct Col {
@@ -331,8 +478,9 @@ int collect(const Study& st, const fs::path& out) {
     }
     std::ofstream(out / "study.csv") << csv.str();
     rate_figure(st, out);
-    std::ofstream(out / "study.md") << "# Study " << st.name << "\n\n" << st.description << "\n\n" << md.str();
-    std::printf("%s\nsweep: %zu of %zu cases finished; table in %s and %s\n", md.str().c_str(), finished, st.cases.size(),
+    const std::string hl = highlights(st, out);
+    std::ofstream(out / "study.md") << "# Study " << st.name << "\n\n" << st.description << "\n\n" << md.str() << hl;
+    std::printf("%s%s\nsweep: %zu of %zu cases finished; table in %s and %s\n", md.str().c_str(), hl.c_str(), finished, st.cases.size(),
                 (out / "study.md").c_str(), (out / "study.csv").c_str());
     return 0;
 }

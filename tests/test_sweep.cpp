@@ -14,6 +14,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <thread>
 
@@ -174,4 +175,61 @@ TEST(Figures, AnalysisFiguresAreSvgAndPng) {
     ss << in.rdbuf();
     EXPECT_NE(ss.str().find("time since opening (s)"), std::string::npos) << "the x label with its unit, as text in the SVG";
     EXPECT_NE(ss.str().find("<svg"), std::string::npos);
+}
+
+// --collect's table of the seed's highlights: three finished cases written by hand (summary.json
+// and analysis/analysis.json, in an order other than their widths), so each verdict is known:
+// the rate falls at every step (holds), the angle grows then falls back below its start (does
+// not hold), |w_r| by number dips then ends higher (holds overall), Mankoc's error shrinks in
+// size (does not hold), a case without an analysis leaves its cells empty.
+TEST(Sweep, CollectJudgesTheSeedsHighlightsAcrossTheWidths) {
+    const fs::path dir = dir_of("highlights");
+    fs::remove_all(dir);
+    const std::string scene = std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/ci-small.toml";
+    fs::create_directories(dir);
+    std::ofstream(dir / "h.toml") << "[study]\nname = \"h\"\n\n[[case]]\nname = \"wide\"\nscene = \"" << scene
+                                  << "\"\n\n[[case]]\nname = \"mono\"\nscene = \"" << scene << "\"\n\n[[case]]\nname = \"mid\"\nscene = \""
+                                  << scene << "\"\n\n[[case]]\nname = \"bare\"\nscene = \"" << scene << "\"\n";
+    struct C {
+        const char* name;
+        double cv, rate, mankoc, angle, wr_n;
+        bool analysis;
+    };
+    for (const C c : {C{"wide", 0.7, 1.0, -5.0, 14.0, 3.0, true}, C{"mono", 0.0, 1.5, -11.0, 14.5, 1.4, true},
+                      C{"mid", 0.3, 1.4, -8.0, 15.0, 1.3, true}, C{"bare", 0.5, 1.2, -6.0, 0, 0, false}}) {
+        const fs::path d = dir / "out" / c.name;
+        fs::create_directories(d / "analysis");
+        nlohmann::json s = {{"status", "completed"},
+                            {"psd", {{"sigma_over_mu", c.cv}}},
+                            {"discharge_rate_kg_s", c.rate},
+                            {"correlations", {{"mankoc", {{"sauter_d32", {{"error_percent", c.mankoc}}}}}}}};
+        std::ofstream(d / "summary.json") << s.dump();
+        if (c.analysis)
+            std::ofstream(d / "analysis" / "analysis.json")
+                << nlohmann::json{{"angle_particles_deg", c.angle}, {"number_mean_abs_wr_rad_s", c.wr_n}}.dump();
+    }
+    std::string out;
+    ASSERT_EQ(sh(std::string(HOPPERDEM_BIN) + " sweep " + (dir / "h.toml").string() + " --collect --out " + (dir / "out").string(), &out), 0)
+        << out;
+    std::ifstream in(dir / "out" / "highlights.csv");
+    ASSERT_TRUE(in) << out;
+    std::map<std::string, std::string> row;
+    std::string line, header;
+    std::getline(in, header);
+    EXPECT_EQ(header, "quantity,highlight,mono,mid,bare,wide,change,steps_seed_way,steps,verdict") << "ordered by sigma/mu";
+    while (std::getline(in, line)) row[line.substr(1, line.find('"', 1) - 1)] = line;
+    EXPECT_NE(row["discharge rate (kg/s)"].find("1.5000,1.4000,1.2000,1.0000,\"-33.3 %\",\"3 of 3\",holds"), std::string::npos)
+        << row["discharge rate (kg/s)"];
+    EXPECT_NE(row["velocity angle from the downward vertical, mass-weighted (deg)"].find("14.50,15.00,,14.00,\"-0.50\",\"1 of 2\",does not hold"),
+              std::string::npos)
+        << row["velocity angle from the downward vertical, mass-weighted (deg)"];
+    EXPECT_NE(row["mean |w_r|, by number (rad/s)"].find(",\"+114.3 %\",\"1 of 2\",holds overall"), std::string::npos)
+        << row["mean |w_r|, by number (rad/s)"];
+    EXPECT_NE(row["Mankoc error, d32 (%)"].find("-11.0,-8.0,-6.0,-5.0,\"-6.0\",\"0 of 3\",does not hold"), std::string::npos)
+        << row["Mankoc error, d32 (%)"];
+    std::ifstream md(dir / "out" / "study.md");
+    std::stringstream ss;
+    ss << md.rdbuf();
+    EXPECT_NE(ss.str().find("## The seed's highlights across the finished widths"), std::string::npos);
+    EXPECT_NE(ss.str().find("| mono (sigma/mu 0.00) |"), std::string::npos);
 }
