@@ -2,7 +2,8 @@
 // Ray-cast sphere impostors: one instanced quad per particle. The quad lies in the plane
 // tangent to the sphere at its point nearest the eye (perpendicular to the line of sight to the
 // centre), just large enough to hold the silhouette: under perspective, at distance d - r from
-// the eye, a half-size of (d - r) r / sqrt(d^2 - r^2); plus a pixel for the smoothed edge.
+// the eye, a half-size of (d - r) r / sqrt(d^2 - r^2); plus a pixel for the smoothed edge
+// when there is one (u_pixel is 0 without alpha-to-coverage).
 // Every point of the sphere lies behind the quad, so the depth sphere.frag writes is never
 // nearer than the quad's (depth_greater). sphere.frag intersects the view ray with the sphere.
 layout(location = 0) in vec2 corner;         // per vertex: (-1,-1) (1,-1) (-1,1) (1,1)

@@ -140,6 +140,40 @@ TEST_F(RenderTest, OneSphereCoversItsDiscAndIsLit) {
     EXPECT_GT(at(img, ul_x, ul_y).r, at(img, lr_x, lr_y).r + 40);
 }
 
+// Without a smoothed edge the quad holds the silhouette exactly (no pixel of room, fewer
+// fragments for the small spheres): small spheres (1.2 to 4 px in radius, at sub-pixel
+// offsets) cover every pixel whose centre lies inside their disc and none outside, pixel for
+// pixel. 0.02 px either side of the edge is left out (float rounding of the projection).
+TEST_F(RenderTest, SmallSpheresCoverExactlyTheirDiscWithoutTheSmoothedEdge) {
+    const float px_m = 2.0f / kH;  // metres per pixel
+    std::vector<SphereInstance> spheres;
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> off(0.0f, 1.0f), rad(1.2f, 4.0f);
+    for (int gy = 0; gy < 15; ++gy)
+        for (int gx = 0; gx < 15; ++gx) {
+            const float x = (-kW / 2 + 8 + 16 * gx + off(rng)) * px_m, z = (kH / 2 - 8 - 16 * gy - off(rng)) * px_m;
+            spheres.push_back(sphere(x, 0.0f, z, rad(rng) * px_m, 220, 220, 220));
+        }
+    const auto img = draw(spheres);
+    std::size_t inside = 0, checked = 0;
+    for (int y = 0; y < kH; ++y)
+        for (int x = 0; x < kW; ++x) {
+            double best = 1e9, r_best = 0;
+            for (const auto& s : spheres) {
+                const double dx = (x + 0.5) - (s.x / px_m + kW / 2.0), dy = (y + 0.5) - (kH / 2.0 - s.z / px_m);
+                const double d = std::hypot(dx, dy) - s.r / px_m;
+                if (d < best) best = d, r_best = s.r / px_m;
+            }
+            if (std::abs(best) < 0.02) continue;
+            ++checked;
+            const bool covered = !is_background(at(img, x, y));
+            inside += best < 0;
+            ASSERT_EQ(covered, best < 0) << "pixel " << x << "," << y << ": " << best << " px from the edge of a sphere of " << r_best
+                                         << " px";
+        }
+    std::printf("[measured] %zu pixels inside %zu small spheres, %zu checked\n", inside, spheres.size(), checked);
+}
+
 TEST_F(RenderTest, NearerSphereShowsWhateverTheDrawOrder) {
     const auto red = sphere(0.0f, -0.3f, 0.0f, 0.3f, 255, 0, 0);   // nearer (the eye is on -y)
     const auto green = sphere(0.0f, 0.3f, 0.0f, 0.3f, 0, 255, 0);

@@ -243,7 +243,11 @@ void SceneRenderer::draw(const Camera& camera, int width, int height, const Draw
     gl::Uniform1i(sp.uniform("u_aa"), o.alpha_to_coverage ? 1 : 0);
     const float pixel = camera.orthographic ? 2 * camera.ortho_half_height / float(std::max(height, 1))
                                             : 2 * std::tan(0.5f * camera.fov_y) / float(std::max(height, 1));
-    gl::Uniform1f(sp.uniform("u_pixel"), pixel);
+    // The pixel of room round the silhouette is for the smoothed edge only: without it the quad
+    // holds the silhouette exactly (no pixel centre inside it is left out), which spares the
+    // small far spheres, a few pixels across, most of their discarded fragments (a sphere 3 px
+    // in radius: 36 px^2 of quad instead of 64; the software renderer of the GUI shades them all).
+    gl::Uniform1f(sp.uniform("u_pixel"), o.alpha_to_coverage ? pixel : 0.0f);
     if (impl_->n_spheres > 0) {
         if (o.alpha_to_coverage) gl::Enable(GL_SAMPLE_ALPHA_TO_COVERAGE);
         gl::BindVertexArray(impl_->sphere_vao);
