@@ -1,5 +1,6 @@
 // The hopper scenario on ci-small.toml: fill without overlaps, a settled bed, a discharge in
 // which every particle is accounted for, and a steady rate.
+#include "hopper/archive.h"
 #include "hopper/hopper.h"
 #include "hopper/scene.h"
 
@@ -138,6 +139,49 @@ TEST(Hopper, FillDischargeAndAccounting) {
         std::printf("[measured]   %s %s d = %.3f mm: %.4f kg/s (%+.1f %%)\n", b.name.c_str(), b.diameter_kind.c_str(), b.d * 1e3,
                     b.rate, b.error_percent);
     }
+}
+
+// A discharge stopped at its stop fraction goes on from its checkpoint when the scene asks for
+// more (the paper study's half of the bed, then to empty, or a movie after the end): loaded with
+// discharge.stop_fraction 0.6 the run discharges until 0.6 has left; loaded with the same 0.3 it
+// stays done.
+TEST(Hopper, FinishedDischargeGoesOnWhenTheSceneAsksForMore) {
+    auto l = load_ci_small({"discharge.stop_fraction=0.3"});
+    auto run = make_run(l);
+    while (run->phase() != HopperRun::Phase::done) ASSERT_EQ(run->advance(), StepStatus::ok);
+    const auto first = run->results();
+    ASSERT_EQ(first.end_reason, "stop_fraction");
+    const double out1 = first.mass_discharged / (first.mass_discharged + [&] {
+        double m = 0;
+        for (double x : run->sim().particles().mass) m += x;
+        return m;
+    }());
+    EXPECT_GE(out1, 0.3);
+    Archive ar;
+    run->save(ar);
+
+    auto same = load_ci_small({"discharge.stop_fraction=0.3"});
+    auto again = make_run(same);
+    ASSERT_EQ(again->load(ar), "");
+    EXPECT_EQ(again->phase(), HopperRun::Phase::done) << "the same stop fraction: nothing more to do";
+
+    auto more = load_ci_small({"discharge.stop_fraction=0.6"});
+    auto on = make_run(more);
+    ASSERT_EQ(on->load(ar), "");
+    ASSERT_EQ(on->phase(), HopperRun::Phase::discharging) << on->log();
+    EXPECT_NE(on->log().find("goes on from the checkpoint"), std::string::npos);
+    const double t0 = on->sim().time();
+    while (on->phase() != HopperRun::Phase::done) ASSERT_EQ(on->advance(), StepStatus::ok);
+    const auto r = on->results();
+    double left = 0;
+    for (double x : on->sim().particles().mass) left += x;
+    EXPECT_EQ(r.end_reason, "stop_fraction");
+    EXPECT_GE(r.mass_discharged / (r.mass_discharged + left), 0.6);
+    EXPECT_GT(on->sim().time(), t0);
+    EXPECT_EQ(r.particles_lost, 0u);
+    EXPECT_EQ(r.count_discharged + r.particles_remaining, r.particles_filled) << "every particle accounted for";
+    std::printf("[measured] ci-small: stopped at %.3f of the bed out (t = %.3f s), went on to %.3f (t = %.3f s)\n", out1, t0,
+                r.mass_discharged / (r.mass_discharged + left), on->sim().time());
 }
 
 // A jam is reported as a jam: an outlet of 2.4 mean diameters arches at once, and the discharge

@@ -429,6 +429,22 @@ std::string HopperRun::load(const Archive& ar) {
     for (std::size_t i = 0; i < t.size(); ++i) series_.push_back({t[i], m[i], std::size_t(c[i]), std::size_t(rem[i]), k[i]});
     log_ = log;
     report_ = StepReport{};
+    // A discharge that ended on its stop fraction or its time limit goes on when this run's
+    // scene asks for more (a larger discharge.stop_fraction or max_time): `run --resume` or
+    // `render --from` of a finished run's checkpoint extends it (half of the bed, then to empty).
+    if (phase_ == Phase::done && opened_ && sim_->particles().size() > 0) {
+        double left = 0;
+        for (double mass : sim_->particles().mass) left += mass;
+        const double out_frac = mass_out_ / (mass_out_ + left);
+        const bool more_mass = dis_.stop_fraction >= 1 || out_frac < dis_.stop_fraction;
+        if (more_mass && time_since_open() < dis_.max_time) {
+            phase_ = Phase::discharging;
+            std::ostringstream o;
+            o << "discharge: t = " << sim_->time() << " s: goes on from the checkpoint (" << out_frac
+              << " of the bed out; discharge.stop_fraction " << dis_.stop_fraction << ", max_time " << dis_.max_time << " s)\n";
+            log_ += o.str();
+        }
+    }
     return "";
 }
 
