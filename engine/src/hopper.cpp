@@ -430,8 +430,9 @@ std::string HopperRun::load(const Archive& ar) {
     log_ = log;
     report_ = StepReport{};
     // A discharge that ended on its stop fraction or its time limit goes on when this run's
-    // scene asks for more (a larger discharge.stop_fraction or max_time): `run --resume` or
-    // `render --from` of a finished run's checkpoint extends it (half of the bed, then to empty).
+    // scene asks for more (a larger discharge.stop_fraction or max_time): `render --from` a
+    // finished run's checkpoint with `--set discharge.stop_fraction=...` films past its end
+    // (`run --resume` refuses a finished run and any --set: docs/output-format.md).
     if (phase_ == Phase::done && opened_ && sim_->particles().size() > 0) {
         double left = 0;
         for (double mass : sim_->particles().mass) left += mass;
