@@ -184,6 +184,34 @@ TEST(Hopper, FinishedDischargeGoesOnWhenTheSceneAsksForMore) {
                 r.mass_discharged / (r.mass_discharged + left), on->sim().time());
 }
 
+// What counts as lost: a particle knocked back up under the cone next to the outlet's lip (it
+// left through the outlet; the falling stream of a wide PSD throws small spheres sideways) is
+// not lost and is counted as discharged once it falls; one outside the cylinder wall (tunnelled)
+// stops the run as escaped.
+TEST(Hopper, UnderTheLipIsDischargedOutsideTheWallIsLost) {
+    auto l = load_ci_small();
+    auto run = make_run(l);
+    while (run->phase() != HopperRun::Phase::discharging) ASSERT_EQ(run->advance(), StepStatus::ok);
+    const double r0 = 0.5 * l.scene.hopper.outlet_diameter;
+    auto& p = run->sim().mutable_particles();
+    // Particle 0: 7.8 mm outside the lip, just above the outlet plane, moving out and up (as in
+    // paper-cv70 at t = 3.185 s).
+    p.x[0] = Vec3(r0 + 0.0078, 0, 6.6e-5);
+    p.v[0] = Vec3(0.76, 0, 0.09);
+    run->sim().refresh_forces();
+    for (int s = 0; s < 2000 && run->phase() == HopperRun::Phase::discharging; ++s) ASSERT_EQ(run->advance(), StepStatus::ok) << run->log();
+    EXPECT_EQ(run->results().particles_lost, 0u) << run->log();
+    // A particle outside the cylinder, half way up: tunnelled.
+    const double R = 0.5 * l.scene.hopper.cylinder_diameter;
+    p.x[1] = Vec3(R + 0.01, 0, l.scene.hopper.cone_height() + 0.02);
+    p.v[1] = Vec3::Zero();
+    run->sim().refresh_forces();
+    StepStatus st = StepStatus::ok;
+    for (int s = 0; s < 200 && st == StepStatus::ok; ++s) st = run->advance();
+    EXPECT_EQ(st, StepStatus::escaped);
+    EXPECT_EQ(run->results().particles_lost, 1u);
+}
+
 // A jam is reported as a jam: an outlet of 2.4 mean diameters arches at once, and the discharge
 // ends by stall_time with most of the bed left (the study never turns it into an error figure).
 TEST(Hopper, OutletTooSmallIsReportedAsJammed) {

@@ -218,13 +218,14 @@ void HopperRun::remove_out() {
             ++count_out_;
         } else if (x.z() >= 0) {
             // Outside the hopper's wall by more than a radius (tunnelled), or above its top. Not
-            // lost: a particle under the cone within an outlet radius of the outlet's lip, which
-            // left through the outlet and was knocked back up and out by the falling stream (at
-            // sigma/mu = 0.7 the 20 mm spheres below the outlet throw 2 mm ones sideways): it falls
-            // and is counted when it passes remove_below, as every discharged particle.
+            // lost: a particle beneath the cone, outside the outlet and less than an outlet radius
+            // above its plane, which left through the outlet and was knocked back up and out by
+            // the falling stream (at sigma/mu = 0.7 the 20 mm spheres below the outlet throw 2 mm
+            // ones sideways): it falls and is counted when it passes remove_below, as every
+            // discharged particle.
             const double rw = x.z() < hc ? r0 + x.z() * tan_a : R;
-            const bool under_lip = rho > r0 && std::hypot(rho - r0, x.z()) < r0;
-            if ((rho > rw + p.radius[i] && !under_lip) || x.z() > top_ + 0.5) {
+            const bool beneath = rho > r0 && x.z() < r0;
+            if ((rho > rw + p.radius[i] && !beneath) || x.z() > top_ + 0.5) {
                 keep[i] = 0;
                 any = true;
                 lost(i);
