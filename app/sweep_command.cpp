@@ -280,33 +280,36 @@ void rate_figure(const Study& st, const fs::path& out) {
 std::string highlights(const Study& st, const fs::path& out) {
     struct Q {
         const char* label;
-        const char* file;  // "analysis" or "summary"
+        bool summary;           // from summary.json, else analysis/analysis.json
         const char* ptr;
         int dec;
         int seed_sign;          // +1: the seed says it grows with the width, -1: falls
         bool absolute_change;   // the change as a difference (degrees, percentage points), else in %
         bool magnitude;         // the trend of |value| (a correlation's error: over or under)
         const char* highlight;  // the seed's highlight it tests
+        int panel = 0;          // in the figure: 1 the mass-weighted panel, 2 the number-weighted one
+        const char* title = nullptr;
+        const char* colour = nullptr;
     };
     static const Q qs[] = {
-        {"discharge rate (kg/s)", "summary", "/discharge_rate_kg_s", 4, -1, false, false, "(ii) the rate falls"},
-        {"Beverloo error, number mean (%)", "summary", "/correlations/beverloo/number_mean/error_percent", 1, +1, true, true, "(i)"},
-        {"Beverloo error, d50 by mass (%)", "summary", "/correlations/beverloo/mass_median/error_percent", 1, +1, true, true, "(i)"},
-        {"Beverloo error, d32 (%)", "summary", "/correlations/beverloo/sauter_d32/error_percent", 1, +1, true, true, "(i)"},
-        {"Rose-Tanaka error, d32 (%)", "summary", "/correlations/rose_tanaka/sauter_d32/error_percent", 1, +1, true, true, "(i)"},
-        {"Fowler-Glastonbury error, d32 (%)", "summary", "/correlations/fowler_glastonbury/sauter_d32/error_percent", 1, +1, true, true, "(i)"},
-        {"Mankoc error, d32 (%)", "summary", "/correlations/mankoc/sauter_d32/error_percent", 1, +1, true, true, "(i)"},
-        {"velocity angle from the downward vertical, mass-weighted (deg)", "analysis", "/angle_particles_deg", 2, +1, true, false, "(ii)"},
-        {"the same of the binned mean vectors (deg)", "analysis", "/angle_map_deg", 2, +1, true, false, "(ii)"},
-        {"mean |v_r|, by mass (m/s)", "analysis", "/mean_abs_vr_m_s", 5, +1, false, false, "(iii)"},
-        {"mean |v_r|, by number (m/s)", "analysis", "/number_mean_abs_vr_m_s", 5, +1, false, false, "(iii)"},
-        {"mean |w_r|, by mass (rad/s)", "analysis", "/mean_abs_wr_rad_s", 3, +1, false, false, "(iii)"},
-        {"mean |w_r|, by number (rad/s)", "analysis", "/number_mean_abs_wr_rad_s", 3, +1, false, false, "(iii)"},
-        {"mean |w_z|, by mass (rad/s)", "analysis", "/mean_abs_wz_rad_s", 3, +1, false, false, "(iii)"},
-        {"mean |w_z|, by number (rad/s)", "analysis", "/number_mean_abs_wz_rad_s", 3, +1, false, false, "(iii)"},
-        {"collision force, mean (N)", "analysis", "/force_mean_N", 4, +1, false, false, "(iv)"},
-        {"collision force, 90th percentile (N)", "analysis", "/force_p90_N", 4, +1, false, false, "(iv)"},
-        {"fluctuation of the radial force profile at the cone height (N)", "analysis", "/profile_fluctuation_N", 4, +1, false, false, "(iv)"},
+        {"discharge rate (kg/s)", true, "/discharge_rate_kg_s", 4, -1, false, false, "(ii) the rate falls", 1, "discharge rate", "#000000"},
+        {"Beverloo error, number mean (%)", true, "/correlations/beverloo/number_mean/error_percent", 1, +1, true, true, "(i)"},
+        {"Beverloo error, d50 by mass (%)", true, "/correlations/beverloo/mass_median/error_percent", 1, +1, true, true, "(i)"},
+        {"Beverloo error, d32 (%)", true, "/correlations/beverloo/sauter_d32/error_percent", 1, +1, true, true, "(i)"},
+        {"Rose-Tanaka error, d32 (%)", true, "/correlations/rose_tanaka/sauter_d32/error_percent", 1, +1, true, true, "(i)"},
+        {"Fowler-Glastonbury error, d32 (%)", true, "/correlations/fowler_glastonbury/sauter_d32/error_percent", 1, +1, true, true, "(i)"},
+        {"Mankoc error, d32 (%)", true, "/correlations/mankoc/sauter_d32/error_percent", 1, +1, true, true, "(i)"},
+        {"velocity angle from the downward vertical, mass-weighted (deg)", false, "/angle_particles_deg", 2, +1, true, false, "(ii)", 2, "velocity angle (mass-weighted)", "#8c564b"},
+        {"the same of the binned mean vectors (deg)", false, "/angle_map_deg", 2, +1, true, false, "(ii)"},
+        {"mean |v_r|, by mass (m/s)", false, "/mean_abs_vr_m_s", 5, +1, false, false, "(iii)", 1, "|v_r| by mass", "#1f77b4"},
+        {"mean |v_r|, by number (m/s)", false, "/number_mean_abs_vr_m_s", 5, +1, false, false, "(iii)", 2, "|v_r| by number", "#1f77b4"},
+        {"mean |w_r|, by mass (rad/s)", false, "/mean_abs_wr_rad_s", 3, +1, false, false, "(iii)", 1, "|w_r| by mass", "#ff7f0e"},
+        {"mean |w_r|, by number (rad/s)", false, "/number_mean_abs_wr_rad_s", 3, +1, false, false, "(iii)", 2, "|w_r| by number", "#ff7f0e"},
+        {"mean |w_z|, by mass (rad/s)", false, "/mean_abs_wz_rad_s", 3, +1, false, false, "(iii)", 1, "|w_z| by mass", "#2ca02c"},
+        {"mean |w_z|, by number (rad/s)", false, "/number_mean_abs_wz_rad_s", 3, +1, false, false, "(iii)", 2, "|w_z| by number", "#2ca02c"},
+        {"collision force, mean (N)", false, "/force_mean_N", 4, +1, false, false, "(iv)", 1, "collision force, mean", "#d62728"},
+        {"collision force, 90th percentile (N)", false, "/force_p90_N", 4, +1, false, false, "(iv)"},
+        {"fluctuation of the radial force profile at the cone height (N)", false, "/profile_fluctuation_N", 4, +1, false, false, "(iv)", 1, "force profile fluctuation", "#9467bd"},
     };
     struct Case {
         std::string name;
@@ -342,9 +345,12 @@ std::string highlights(const Study& st, const fs::path& out) {
     csv << ",change,steps_seed_way,steps,verdict\n";
     for (const auto& q : qs) {
         std::vector<std::optional<double>> v;
-        for (const auto& c : cs) v.push_back(num(std::string(q.file) == "summary" ? c.summary : c.analysis, q.ptr));
-        std::string label = q.label;  // a | of the label escaped for the Markdown table
-        for (std::size_t at = label.find('|'); at != std::string::npos; at = label.find('|', at + 2)) label.insert(at, "\\");
+        for (const auto& c : cs) v.push_back(num(q.summary ? c.summary : c.analysis, q.ptr));
+        std::string label;  // a | of the label escaped for the Markdown table
+        for (const char* c = q.label; *c; ++c) {
+            if (*c == '|') label += '\\';
+            label += *c;
+        }
         md << "| " << label << " | " << q.highlight << " |";
         csv << "\"" << q.label << "\"," << q.highlight;
         for (const auto& x : v) {
@@ -376,43 +382,30 @@ std::string highlights(const Study& st, const fs::path& out) {
         csv << ",\"" << change << "\",\"" << steps << "\"," << verdict << "\n";
     }
     std::ofstream(out / "highlights.csv") << csv.str();
-    // Each highlight quantity relative to the narrowest width's: OUT/figures/highlights_vs_width.
-    struct Line {
-        const char* title;
-        const char* file;
-        const char* ptr;
-        const char* colour;
-    };
-    static const Line mass[] = {{"discharge rate", "summary", "/discharge_rate_kg_s", "#000000"},
-                                {"|v_r| by mass", "analysis", "/mean_abs_vr_m_s", "#1f77b4"},
-                                {"|w_r| by mass", "analysis", "/mean_abs_wr_rad_s", "#ff7f0e"},
-                                {"|w_z| by mass", "analysis", "/mean_abs_wz_rad_s", "#2ca02c"},
-                                {"collision force, mean", "analysis", "/force_mean_N", "#d62728"},
-                                {"force profile fluctuation", "analysis", "/profile_fluctuation_N", "#9467bd"}};
-    static const Line number[] = {{"|v_r| by number", "analysis", "/number_mean_abs_vr_m_s", "#1f77b4"},
-                                  {"|w_r| by number", "analysis", "/number_mean_abs_wr_rad_s", "#ff7f0e"},
-                                  {"|w_z| by number", "analysis", "/number_mean_abs_wz_rad_s", "#2ca02c"},
-                                  {"velocity angle (mass-weighted)", "analysis", "/angle_particles_deg", "#8c564b"}};
-    auto panel = [&](const char* title, const Line* lines, std::size_t n) {
-        fig::Panel p{title, "{/Symbol s}/{/Symbol m} (realised, by number)", "relative to the narrowest width", {}, false};
-        for (std::size_t k = 0; k < n; ++k) {
-            fig::Series se{lines[k].title, {}, {}, {}, "linespoints", lines[k].colour};
-            std::optional<double> ref;
-            for (const auto& c : cs)
-                if (auto v = num(std::string(lines[k].file) == "summary" ? c.summary : c.analysis, lines[k].ptr)) {
-                    if (!ref) ref = *v;
-                    if (*ref == 0) break;
-                    se.x.push_back(c.cv);
-                    se.y.push_back(*v / *ref);
-                }
-            if (se.x.size() >= 2) p.series.push_back(std::move(se));
-        }
-        return p;
-    };
+    // The quantities with a panel, each relative to the narrowest width's:
+    // OUT/figures/highlights_vs_width.
+    fig::Panel panels[2] = {{"The seed's highlights against the PSD width: rate and mass-weighted measures", "", "", {}, false},
+                            {"Number-weighted measures (the many small spheres)", "", "", {}, false}};
+    for (auto& p : panels) {
+        p.xlabel = "{/Symbol s}/{/Symbol m} (realised, by number)";
+        p.ylabel = "relative to the narrowest width";
+    }
+    for (const auto& q : qs) {
+        if (q.panel == 0) continue;
+        fig::Series se{q.title, {}, {}, {}, "linespoints", q.colour};
+        std::optional<double> ref;
+        for (const auto& c : cs)
+            if (auto v = num(q.summary ? c.summary : c.analysis, q.ptr)) {
+                if (!ref) ref = *v;
+                if (*ref == 0) break;
+                se.x.push_back(c.cv);
+                se.y.push_back(*v / *ref);
+            }
+        if (se.x.size() >= 2) panels[q.panel - 1].series.push_back(std::move(se));
+    }
     std::string err;
     if (!fig::write_figure(out / "figures" / "highlights_vs_width",
-                           {panel("The seed's highlights against the PSD width: rate and mass-weighted measures", mass, std::size(mass)),
-                            panel("Number-weighted measures (the many small spheres)", number, std::size(number))},
+                           {panels[0], panels[1]},
                            err, 900, 900))
         std::fprintf(stderr, "sweep: no highlights figure: %s\n", err.c_str());
     return md.str();

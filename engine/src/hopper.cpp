@@ -247,15 +247,17 @@ StepStatus HopperRun::step_once() {
     return phase_ == Phase::filling ? advance_fill() : advance_discharge();
 }
 
+double HopperRun::fraction_out() const {
+    double left = 0;
+    for (double m : sim_->particles().mass) left += m;
+    return mass_out_ + left > 0 ? mass_out_ / (mass_out_ + left) : 1.0;
+}
+
 StepStatus HopperRun::advance_discharge() {
     bool reached = false;
     if (sim_->steps() % 50 == 0) {
         remove_out();
-        if (dis_.stop_fraction < 1) {
-            double left = 0;
-            for (double m : sim_->particles().mass) left += m;
-            reached = mass_out_ >= dis_.stop_fraction * (mass_out_ + left);
-        }
+        if (dis_.stop_fraction < 1) reached = fraction_out() >= dis_.stop_fraction;
     }
     if (report_.status != StepStatus::ok) return report_.status;
     if (time_since_open() >= next_sample_) {
@@ -440,9 +442,7 @@ std::string HopperRun::load(const Archive& ar) {
     // finished run's checkpoint with `--set discharge.stop_fraction=...` films past its end
     // (`run --resume` refuses a finished run and any --set: docs/output-format.md).
     if (phase_ == Phase::done && opened_ && sim_->particles().size() > 0) {
-        double left = 0;
-        for (double mass : sim_->particles().mass) left += mass;
-        const double out_frac = mass_out_ / (mass_out_ + left);
+        const double out_frac = fraction_out();
         const bool more_mass = dis_.stop_fraction >= 1 || out_frac < dis_.stop_fraction;
         if (more_mass && time_since_open() < dis_.max_time) {
             phase_ = Phase::discharging;

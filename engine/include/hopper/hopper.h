@@ -177,6 +177,7 @@ private:
     /// the log line.
     std::string mark_settled(double h, double phi);
     StepStatus advance_discharge();
+    double fraction_out() const;  ///< the share of the bed's mass that has left (discharged over discharged + left)
     /// Samples the PSD, `chunk` diameters a draw, until their solid volume reaches `volume`
     /// (and at most max_count of them); sorted largest first.
     std::vector<double> sample_volume(double volume, std::size_t chunk,
