@@ -448,6 +448,71 @@ TEST(Render, FromACheckpointPartWay) {
     EXPECT_FALSE(fs::exists(out / "early.png"));
 }
 
+// A movie of a long run from its run file, without simulating (docs/rendering.md): a still
+// replayed from a snapshot of the discharge is pixel for pixel the still the live render draws
+// at that time (the same float32 centres and radii, the gate open, the discharge series and the
+// rate fitted so far in the overlay; coloured by diameter, which both paths compute exactly
+// alike: no tolerance); --start/--duration pick the snapshots; bad input exits 2.
+TEST(Render, ReplayOfARunFileDrawsWhatTheLiveRunDrew) {
+    const auto out = fs::temp_directory_path() / "hopperdem_render_replay";
+    fs::remove_all(out);
+    const std::string scene = std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/ci-small.toml";
+    const std::string sets = " --set discharge.max_time=0.5 --set output.vtk=false --set output.analyze=false";
+    std::string msg;
+    ASSERT_EQ(run("run " + scene + sets + " --threads 1 --quiet --out " + (out / "run").string(), &msg), 0) << msg;
+    hopper::io::RunReader rd;
+    std::string err;
+    ASSERT_TRUE(rd.open(out / "run" / "run.h5", err)) << err;
+    const hopper::io::SnapshotInfo* mid = nullptr;  // a snapshot with the outlet open and particles out
+    for (const auto& s : rd.snapshots())
+        if (s.phase == "discharging" && s.discharged_mass > 0 && !mid) mid = &s;
+    ASSERT_NE(mid, nullptr);
+    char at[32];
+    std::snprintf(at, sizeof at, "%.9g", mid->time);
+    const std::string still_opts = std::string(" --at ") + at + " --size 320x240 --colour diameter --quiet";
+    ASSERT_EQ(run("render --replay " + (out / "run").string() + still_opts + " --out " + (out / "replay.png").string(), &msg), 0) << msg;
+    ASSERT_EQ(run("render " + scene + sets + " --threads 1" + still_opts + " --out " + (out / "live.png").string(), &msg), 0) << msg;
+    int w1 = 0, h1 = 0, w2 = 0, h2 = 0;
+    std::vector<std::uint8_t> a, b;
+    ASSERT_TRUE(read_png((out / "replay.png").string(), w1, h1, a));
+    ASSERT_TRUE(read_png((out / "live.png").string(), w2, h2, b));
+    ASSERT_EQ(w1, w2);
+    ASSERT_EQ(h1, h2);
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) differ += a[i] != b[i];
+    EXPECT_EQ(differ, 0u) << "of " << a.size() << " channel values";
+
+    // Frames from --start for --duration: the snapshots in that window, one frame each.
+    const double t0 = rd.snapshots().front().time, every = rd.snapshots()[1].time - t0;
+    char window[96];
+    std::snprintf(window, sizeof window, " --start %.9g --duration %.9g", t0 + every, 2.5 * every);
+    ASSERT_EQ(run("render --replay " + (out / "run" / "run.h5").string() + window + " --size 160x120 --quiet --out " +
+                      (out / "frames").string(),
+                  &msg),
+              0)
+        << msg;
+    int n = 0;
+    for (const auto& e : fs::directory_iterator(out / "frames")) n += e.path().extension() == ".png";
+    EXPECT_EQ(n, 3);
+
+    // Refused before anything is written: a scene beside --replay, --set, a time outside the run,
+    // a file that is no run file.
+    EXPECT_EQ(run("render " + scene + " --replay " + (out / "run").string() + " --out " + (out / "bad").string(), &msg), 2);
+    EXPECT_NE(msg.find("leave out the scene"), std::string::npos) << msg;
+    EXPECT_EQ(run("render --replay " + (out / "run").string() + " --set psd.sigma_over_mu=0.5 --out " + (out / "bad").string(), &msg), 2);
+    EXPECT_NE(msg.find("not with --replay"), std::string::npos) << msg;
+    EXPECT_EQ(run("render --replay " + (out / "run").string() + " --at 1000 --out " + (out / "bad.png").string(), &msg), 2);
+    EXPECT_NE(msg.find("Fix: a time in that range"), std::string::npos) << msg;
+    EXPECT_EQ(run("render --replay " + scene + " --out " + (out / "bad").string(), &msg), 2);
+    EXPECT_NE(msg.find("output.snapshots = true"), std::string::npos) << msg;
+    EXPECT_EQ(run("render --start 1 --out " + (out / "bad").string() + " " + scene, &msg), 2);
+    EXPECT_NE(msg.find("only with --replay"), std::string::npos) << msg;
+    EXPECT_EQ(run("render --out " + (out / "bad").string(), &msg), 2);
+    EXPECT_NE(msg.find("a scene file is required"), std::string::npos) << msg;
+    EXPECT_FALSE(fs::exists(out / "bad"));
+    EXPECT_FALSE(fs::exists(out / "bad.png"));
+}
+
 TEST(Render, BadInputExitsTwoWithOneLine) {
     const auto out = fs::temp_directory_path() / "hopperdem_render_bad";
     fs::remove_all(out);

@@ -20,6 +20,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <sstream>
@@ -162,34 +163,129 @@ std::string load_scene_and_view(const std::string& path, const std::vector<std::
     return "";
 }
 
-int render_scene(const RenderOptions& opt) {
-    // --- check the options (nothing is written before all of them pass) ---
-    const auto field = parse_field(opt.colour);
-    if (!field) return bad("--colour " + opt.colour + ": unknown field; allowed: " + field_names());
+namespace {
+
+/// The output options, checked: what render_scene and render_replay share.
+struct OutputSpec {
+    ColourField field = ColourField::speed;
     int width = 0, height = 0;
-    if (!parse_size(opt.size, width, height) || width < 16 || height < 16 || width > 8192 || height > 8192)
-        return bad("--size " + opt.size + ": expected WxH with 16 <= W, H <= 8192, e.g. --size 1280x720");
-    if (!opt.movie.empty() && (width % 2 || height % 2))
-        return bad("--size " + opt.size + ": a movie (H.264, yuv420p) needs an even width and height, e.g. 1280x720");
-    if (!(opt.fps > 0) || opt.fps > 1000) return bad("--fps " + std::to_string(opt.fps) + ": must be in (0, 1000]");
-    const double every = opt.every > 0 ? opt.every : 1.0 / opt.fps;
-    if (opt.every < 0 || !std::isfinite(opt.every)) return bad("--every " + std::to_string(opt.every) + ": must be > 0 (simulated seconds)");
+    double every = 0;
     RangeSpec range;
-    if (!opt.range.empty()) {
-        if (!parse_range(opt.range, range.lo, range.hi) || !(range.hi > range.lo))
-            return bad("--range " + opt.range + ": expected lo,hi with lo < hi, in the field's unit, e.g. --range 0,1.5");
-        range.fixed = true;
-    }
     CutMode cut = CutMode::automatic;
-    if (opt.cut == "on") cut = CutMode::on;
-    else if (opt.cut == "off") cut = CutMode::off;
-    else if (opt.cut != "auto") return bad("--cut " + opt.cut + ": allowed: auto, on, off");
-    if (opt.samples < 1 || opt.samples > 16) return bad("--samples " + std::to_string(opt.samples) + ": must be 1 to 16");
-    const bool still = opt.at >= 0;
-    if (still && !opt.movie.empty()) return bad("--at " + std::to_string(opt.at) + ": a still has no movie; leave out --movie");
-    if (opt.out.empty()) return bad("--out: required (the frame directory, or with --at the still's .png file)");
-    if (still && fs::path(opt.out).extension() != ".png")
-        return bad("--out " + opt.out + ": with --at, --out is the still's file name and must end in .png");
+    bool still = false;
+};
+
+/// Checks the output options; "" or the message (the option, its value, what is allowed).
+std::string check_outputs(const RenderOptions& opt, OutputSpec& o) {
+    const auto field = parse_field(opt.colour);
+    if (!field) return "--colour " + opt.colour + ": unknown field; allowed: " + field_names();
+    o.field = *field;
+    if (!parse_size(opt.size, o.width, o.height) || o.width < 16 || o.height < 16 || o.width > 8192 || o.height > 8192)
+        return "--size " + opt.size + ": expected WxH with 16 <= W, H <= 8192, e.g. --size 1280x720";
+    if (!opt.movie.empty() && (o.width % 2 || o.height % 2))
+        return "--size " + opt.size + ": a movie (H.264, yuv420p) needs an even width and height, e.g. 1280x720";
+    if (!(opt.fps > 0) || opt.fps > 1000) return "--fps " + std::to_string(opt.fps) + ": must be in (0, 1000]";
+    if (opt.every < 0 || !std::isfinite(opt.every)) return "--every " + std::to_string(opt.every) + ": must be > 0 (simulated seconds)";
+    o.every = opt.every > 0 ? opt.every : 1.0 / opt.fps;
+    if (!opt.range.empty()) {
+        if (!parse_range(opt.range, o.range.lo, o.range.hi) || !(o.range.hi > o.range.lo))
+            return "--range " + opt.range + ": expected lo,hi with lo < hi, in the field's unit, e.g. --range 0,1.5";
+        o.range.fixed = true;
+    }
+    if (opt.cut == "on") o.cut = CutMode::on;
+    else if (opt.cut == "off") o.cut = CutMode::off;
+    else if (opt.cut != "auto") return "--cut " + opt.cut + ": allowed: auto, on, off";
+    if (opt.samples < 1 || opt.samples > 16) return "--samples " + std::to_string(opt.samples) + ": must be 1 to 16";
+    o.still = opt.at >= 0;
+    if (o.still && !opt.movie.empty()) return "--at " + std::to_string(opt.at) + ": a still has no movie; leave out --movie";
+    if (opt.out.empty()) return "--out: required (the frame directory, or with --at the still's .png file)";
+    if (o.still && fs::path(opt.out).extension() != ".png")
+        return "--out " + opt.out + ": with --at, --out is the still's file name and must end in .png";
+    if (opt.duration < 0)
+        return "--duration " + std::to_string(opt.duration) + ": must be > 0 (simulated seconds), or 0 for the scene's end";
+    return "";
+}
+
+/// Creates the output directories; "" or why not.
+std::string make_output_dirs(const RenderOptions& opt, bool still) {
+    std::error_code ec;
+    const fs::path out(opt.out);
+    if (still) {
+        if (out.has_parent_path()) fs::create_directories(out.parent_path(), ec);
+    } else {
+        fs::create_directories(out, ec);
+    }
+    if (ec) return "--out " + opt.out + ": cannot create the directory: " + ec.message();
+    if (!opt.movie.empty() && fs::path(opt.movie).has_parent_path()) {
+        fs::create_directories(fs::path(opt.movie).parent_path(), ec);
+        if (ec) return "--movie " + opt.movie + ": cannot create the directory: " + ec.message();
+    }
+    return "";
+}
+
+FrameSettings frame_settings(const RenderOptions& opt, const OutputSpec& o, View view) {
+    FrameSettings settings;
+    settings.view = view;
+    settings.cut = o.cut;
+    settings.range = o.range;
+    settings.overlay = !opt.no_overlay;
+    settings.samples = opt.samples;
+    return settings;
+}
+
+/// The render thread, started and ready (its context and movie open), or the error.
+struct Worker {
+    SnapshotQueue queue{2};
+    WorkerResult res;
+    std::thread thread;
+
+    std::string start(const RenderOptions& opt, const OutputSpec& o, const FrameSettings& settings) {
+        std::atomic<int> ready{0};
+        const std::string out = opt.out;
+        thread = std::thread(render_worker, std::ref(queue), std::ref(res), std::cref(settings), o.width, o.height,
+                             o.still ? std::string() : out, o.still ? out : std::string(), opt.movie, opt.fps, std::ref(ready));
+        ready.wait(0);
+        if (ready < 0) {
+            thread.join();
+            return res.error;
+        }
+        return "";
+    }
+    void finish() {
+        queue.close();
+        if (thread.joinable()) thread.join();
+    }
+    ~Worker() { finish(); }
+};
+
+/// The closing lines: what was written and where the time went.
+void print_summary(const RenderOptions& opt, const OutputSpec& o, const WorkerResult& res, double wall, double t_sim,
+                   double t_snap, double still_time) {
+    if (opt.quiet) return;
+    const double nf = double(std::max<std::size_t>(res.frames, 1));
+    if (o.still) std::fprintf(stderr, "wrote %s (t = %.4f s)\n", opt.out.c_str(), still_time);
+    else
+        std::fprintf(stderr, "wrote %zu frames (%dx%d) to %s%s%s\n", res.frames, o.width, o.height, opt.out.c_str(),
+                     opt.movie.empty() ? "" : " and ", opt.movie.c_str());
+    std::fprintf(stderr,
+                 "time: %.1f s wall, simulation %.1f s, snapshots %.3f s; per frame (render thread): draw + read back %.1f ms "
+                 "(%.1f fps, %.0f particles), PNG %.1f ms, ffmpeg %.1f ms\n",
+                 wall, t_sim, t_snap, 1e3 * res.t_draw / nf, res.t_draw > 0 ? nf / res.t_draw : 0.0,
+                 double(res.particles) / nf, 1e3 * res.t_png / nf, 1e3 * res.t_movie / nf);
+}
+
+}  // namespace
+
+int render_scene(const RenderOptions& opt) {
+    if (!opt.replay.empty()) return render_replay(opt);
+    // --- check the options (nothing is written before all of them pass) ---
+    if (opt.scene.empty()) return bad("render: a scene file is required (e.g. assets/scenes/lab.toml), or --replay RUN.h5 to draw a run's snapshots");
+    if (opt.start >= 0) return bad("--start " + std::to_string(opt.start) + ": only with --replay (a run starts at its beginning, or at --from's checkpoint)");
+    OutputSpec o;
+    if (const std::string e = check_outputs(opt, o); !e.empty()) return bad(e);
+    const bool still = o.still;
+    const double every = o.every;
+    const ColourField* field = &o.field;
 
     // --- the scene, as `hopperdem run` builds it ---
     LoadedScene ls;
@@ -216,52 +312,29 @@ int render_scene(const RenderOptions& opt) {
             return bad(b);
         }
     }
-    if (opt.duration < 0) return bad("--duration " + std::to_string(opt.duration) + ": must be > 0 (simulated seconds), or 0 for the scene's end");
     if (*field == ColourField::force) {
         sim->set_force_recording(true);  // Particles::force_sum exists only while recording
         sim->refresh_forces();
     }
 
     // --- outputs ---
-    std::error_code ec;
-    const fs::path out(opt.out);
-    if (still) {
-        if (out.has_parent_path()) fs::create_directories(out.parent_path(), ec);
-    } else {
-        fs::create_directories(out, ec);
-    }
-    if (ec) return bad("--out " + opt.out + ": cannot create the directory: " + ec.message());
-    if (!opt.movie.empty() && fs::path(opt.movie).has_parent_path()) {
-        fs::create_directories(fs::path(opt.movie).parent_path(), ec);
-        if (ec) return bad("--movie " + opt.movie + ": cannot create the directory: " + ec.message());
-    }
+    if (const std::string e = make_output_dirs(opt, still); !e.empty()) return bad(e);
 
     const double dt = sim->model().dt;
     if (still) run.set_end_time(opt.at);  // else the scene's end condition (make_run)
     else if (opt.duration > 0) run.set_end_time(sim->time() + opt.duration);
 
-    FrameSettings settings;
-    settings.view = *view;
-    settings.cut = cut;
-    settings.range = range;
-    settings.overlay = !opt.no_overlay;
-    settings.samples = opt.samples;
-
-    SnapshotQueue queue(2);
-    WorkerResult res;
-    std::atomic<int> ready{0};
-    std::thread worker(render_worker, std::ref(queue), std::ref(res), std::cref(settings), width, height,
-                       still ? std::string() : out.string(), still ? out.string() : std::string(), opt.movie, opt.fps,
-                       std::ref(ready));
-    ready.wait(0);
-    if (ready < 0) {
-        worker.join();
-        std::cerr << "error: render: " << res.error << "\n";
+    const FrameSettings settings = frame_settings(opt, o, *view);
+    Worker worker;
+    if (const std::string e = worker.start(opt, o, settings); !e.empty()) {
+        std::cerr << "error: render: " << e << "\n";
         return 1;
     }
+    SnapshotQueue& queue = worker.queue;
+    const WorkerResult& res = worker.res;
     if (!opt.quiet) {
         std::fprintf(stderr, "hopperdem render %s: %zu particles, dt %.3g s, %d threads; %dx%d, colour %s, view %s, ",
-                     opt.scene.c_str(), sim->particles().size(), dt, sim->threads(), width, height, field_info(*field).name,
+                     opt.scene.c_str(), sim->particles().size(), dt, sim->threads(), o.width, o.height, field_info(*field).name,
                      view_name(*view));
         if (still) std::fprintf(stderr, "a still at t = %g s\n", opt.at);
         else std::fprintf(stderr, "a frame every %g s of simulated time\n", every);
@@ -321,8 +394,7 @@ int render_scene(const RenderOptions& opt) {
     }
     if (ok && still) {
         if (!reached) {
-            queue.close();
-            worker.join();
+            worker.finish();
             progress.done();
             std::cerr << "error: --at " << opt.at << ": the run ended at t = " << sim->time() << " s ("
                       << (run.hopper() ? run.phase_name() : "end_time") << ") before that time\n";
@@ -333,26 +405,14 @@ int render_scene(const RenderOptions& opt) {
         t_snap += seconds_since(t1);
         ++sent;
     }
-    queue.close();
-    worker.join();
+    worker.finish();
     progress.done();
     const double wall = seconds_since(t_start);
     if (!res.error.empty()) {
         std::cerr << "error: render: " << res.error << "\n";
         return 1;
     }
-    if (!opt.quiet) {
-        const double nf = double(std::max<std::size_t>(res.frames, 1));
-        if (still) std::fprintf(stderr, "wrote %s (t = %.4f s)\n", out.c_str(), sim->time());
-        else
-            std::fprintf(stderr, "wrote %zu frames (%dx%d) to %s%s%s\n", res.frames, width, height, out.c_str(),
-                         opt.movie.empty() ? "" : " and ", opt.movie.c_str());
-        std::fprintf(stderr,
-                     "time: %.1f s wall, simulation %.1f s, snapshots %.3f s; per frame (render thread): draw + read back %.1f ms "
-                     "(%.1f fps, %.0f particles), PNG %.1f ms, ffmpeg %.1f ms\n",
-                     wall, t_sim, t_snap, 1e3 * res.t_draw / nf, res.t_draw > 0 ? nf / res.t_draw : 0.0,
-                     double(res.particles) / nf, 1e3 * res.t_png / nf, 1e3 * res.t_movie / nf);
-    }
+    print_summary(opt, o, res, wall, t_sim, t_snap, sim->time());
     if (status != hopper::StepStatus::ok) {
         std::cerr << "error: the run stopped at " << hopper::describe_stop(run.report()) << "; frames up to then were written\n";
         return 1;
@@ -360,10 +420,199 @@ int render_scene(const RenderOptions& opt) {
     return 0;
 }
 
+int render_replay(const RenderOptions& opt) {
+    // --- check the options (nothing is written before all of them pass) ---
+    if (!opt.scene.empty())
+        return bad("render --replay " + opt.replay + ": leave out the scene (" + opt.scene + "); the run file holds the scene it was run with");
+    if (!opt.sets.empty()) return bad("--set " + opt.sets.front() + ": not with --replay (the snapshots were recorded with the run's own scene)");
+    if (!opt.from.empty()) return bad("--from " + opt.from + ": not with --replay (--start picks where in the run file to begin)");
+    if (opt.threads != -1) return bad("--threads: not with --replay (nothing is simulated)");
+    OutputSpec o;
+    if (const std::string e = check_outputs(opt, o); !e.empty()) return bad(e);
+
+    fs::path h5(opt.replay);
+    if (fs::is_directory(h5)) h5 /= "run.h5";
+    hopper::io::RunReader rd;
+    std::string err;
+    if (!rd.open(h5, err))
+        return bad("--replay " + opt.replay + ": " + err + ". Fix: name a run.h5 (or its run directory) written with output.snapshots = true");
+    const auto& all = rd.snapshots();
+    if (all.empty()) return bad("--replay " + h5.string() + ": the run file holds no snapshots. Fix: run with output.snapshots = true");
+
+    // The run's scene, as it ran: its walls (and the view's default).
+    std::string text, set_text;
+    if (!rd.read_text("/scene/text", text, err)) return bad("--replay " + h5.string() + ": " + err);
+    rd.read_text("/scene/overrides", set_text, err);
+    std::vector<std::string> sets;
+    {
+        std::stringstream ss(set_text);
+        for (std::string line; std::getline(ss, line);)
+            if (!line.empty()) sets.push_back(line);
+    }
+    auto loaded = hopper::load_scene_text(text, h5.string() + ":/scene/text", sets);
+    if (auto* e = std::get_if<hopper::SceneError>(&loaded))
+        return bad("--replay " + h5.string() + ": its scene no longer loads (" + e->message + ")");
+    hopper::Scene scene = std::move(std::get<hopper::Scene>(loaded));
+    const std::string view_word = opt.view.empty() ? scene.render_view : opt.view;
+    const auto view = parse_view(view_word);
+    if (!view) return bad("--view " + view_word + ": unknown view; allowed: " + view_names());
+    auto made = hopper::make_run(scene, 1);
+    if (auto* e = std::get_if<hopper::SceneError>(&made)) return bad("--replay " + h5.string() + ": " + e->message);
+    const std::vector<hopper::Wall> walls = std::get<hopper::RunSetup>(made).run->sim().model().walls;
+
+    // Which snapshots: from --start for --duration, thinned to one every --every; or --at's nearest.
+    const double eps = 1e-9;
+    std::vector<const hopper::io::SnapshotInfo*> chosen;
+    if (o.still) {
+        const hopper::io::SnapshotInfo* best = &all.front();
+        for (const auto& si : all)
+            if (std::abs(si.time - opt.at) < std::abs(best->time - opt.at)) best = &si;
+        const double spacing = all.size() > 1 ? (all.back().time - all.front().time) / double(all.size() - 1) : 0.0;
+        if (std::abs(best->time - opt.at) > 0.5 * spacing + eps) {
+            char b[240];
+            std::snprintf(b, sizeof b, "--at %g: the run file's snapshots are from t = %g to %g s (about every %g s). Fix: a time in that range",
+                          opt.at, all.front().time, all.back().time, spacing);
+            return bad(b);
+        }
+        chosen.push_back(best);
+    } else {
+        const double t0 = opt.start >= 0 ? opt.start : all.front().time;
+        const double t1 = opt.duration > 0 ? t0 + opt.duration : std::numeric_limits<double>::infinity();
+        double due = t0;
+        for (const auto& si : all) {
+            if (si.time < t0 - eps || si.time > t1 + eps) continue;
+            if (opt.every > 0 && si.time < due - eps) continue;
+            chosen.push_back(&si);
+            due = si.time + opt.every;
+        }
+        if (chosen.empty()) {
+            char b[240];
+            std::snprintf(b, sizeof b, "--start %g --duration %g: no snapshot of the run file lies there (they are from t = %g to %g s)",
+                          t0, opt.duration, all.front().time, all.back().time);
+            return bad(b);
+        }
+    }
+    if (o.field == ColourField::force) {
+        std::vector<float> probe;
+        if (!rd.read(*chosen.front(), "collision_force", probe, err))
+            return bad("--colour force: the run file has no collision_force (the run recorded no contact forces). Fix: another --colour, "
+                       "or run again with simulation.record_forces = true");
+    }
+
+    // The discharge series, for the overlay's plot and the rate fitted so far.
+    std::vector<double> ser_t, ser_m, ser_n;
+    if (!rd.read_column("/discharge", "t_since_open_s", ser_t, err) || !rd.read_column("/discharge", "mass_kg", ser_m, err) ||
+        !rd.read_column("/discharge", "count", ser_n, err) || ser_t.size() != ser_m.size() || ser_t.size() != ser_n.size())
+        ser_t.clear(), ser_m.clear(), ser_n.clear();
+    double filled = 0;
+    if (!rd.read_attribute("/results", "particles_filled", filled)) rd.read_attribute("/psd/filled", "count", filled);
+
+    if (const std::string e = make_output_dirs(opt, o.still); !e.empty()) return bad(e);
+    const FrameSettings settings = frame_settings(opt, o, *view);
+    Worker worker;
+    if (const std::string e = worker.start(opt, o, settings); !e.empty()) {
+        std::cerr << "error: render: " << e << "\n";
+        return 1;
+    }
+    if (!opt.quiet)
+        std::fprintf(stderr, "hopperdem render --replay %s: %zu of its %zu snapshots (t = %g to %g s); %dx%d, colour %s, view %s\n",
+                     h5.c_str(), chosen.size(), all.size(), chosen.front()->time, chosen.back()->time, o.width, o.height,
+                     field_info(o.field).name, view_name(*view));
+
+    Progress progress(opt.quiet);
+    const auto t_start = Clock::now();
+    double t_read = 0;
+    std::vector<float> x, d, v, w, f;
+    for (std::size_t k = 0; k < chosen.size(); ++k) {
+        const hopper::io::SnapshotInfo& si = *chosen[k];
+        const auto t0 = Clock::now();
+        if (!rd.read(si, "position", x, err) || !rd.read(si, "diameter", d, err) || !rd.read(si, "velocity", v, err) ||
+            !rd.read(si, "angular_velocity", w, err) || (o.field == ColourField::force && !rd.read(si, "collision_force", f, err))) {
+            worker.finish();
+            std::cerr << "error: --replay " << h5.string() << ": snapshot " << si.group << ": " << err << "\n";
+            return 1;
+        }
+        const std::size_t n = d.size();
+        if (x.size() != 3 * n || v.size() != 3 * n || w.size() != 3 * n || (o.field == ColourField::force && f.size() != n)) {
+            worker.finish();
+            std::cerr << "error: --replay " << h5.string() << ": snapshot " << si.group << ": its fields differ in length\n";
+            return 1;
+        }
+        auto snap = worker.queue.acquire();
+        if (!snap) break;
+        snap->scene = scene.name;
+        snap->time = si.time;
+        snap->steps = std::size_t(si.step);
+        snap->field = o.field;
+        snap->centre.resize(n);
+        snap->radius.resize(n);
+        snap->value.resize(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            const hopper::Vec3 xi(x[3 * i], x[3 * i + 1], x[3 * i + 2]), vi(v[3 * i], v[3 * i + 1], v[3 * i + 2]),
+                wi(w[3 * i], w[3 * i + 1], w[3 * i + 2]);
+            snap->centre[i] = {x[3 * i], x[3 * i + 1], x[3 * i + 2]};
+            snap->radius[i] = 0.5f * d[i];
+            snap->value[i] = field_value(o.field, xi, vi, wi, 0.5 * double(d[i]), o.field == ColourField::force ? double(f[i]) : 0.0);
+        }
+        const bool open = si.phase == "discharging" || si.phase == "done";
+        snap->walls = walls;
+        if (open)
+            for (auto& wall : snap->walls)
+                if (wall.is_gate) wall.enabled = false;
+        snap->hopper = scene.has_hopper;
+        snap->phase = si.phase;
+        snap->time_since_open = si.time_since_open;
+        snap->discharged_mass = si.discharged_mass;
+        snap->filled = std::size_t(filled);
+        snap->remove_below = scene.has_hopper ? scene.discharge.remove_below : 0.0;
+        snap->series_t.clear();
+        snap->series_mass.clear();
+        snap->discharged_count = 0;
+        snap->discharge_rate = 0;
+        if (open) {
+            // The series up to this snapshot, and the rate fitted as HopperRun::results() fits it:
+            // over the samples between fit_from and fit_to of the mass out so far.
+            std::vector<double> ft, fm;
+            for (std::size_t j = 0; j < ser_t.size() && ser_t[j] <= si.time_since_open + eps; ++j) {
+                snap->series_t.push_back(float(ser_t[j]));
+                snap->series_mass.push_back(float(ser_m[j]));
+                snap->discharged_count = std::size_t(ser_n[j]);
+            }
+            // Out so far: the settled bed less what is left (a lost particle stops the run, so
+            // none is missing from a snapshot); the series' last sample may be a little older.
+            if (filled >= double(si.count)) snap->discharged_count = std::size_t(filled) - si.count;
+            const double total = si.discharged_mass;
+            for (std::size_t j = 0; j < snap->series_t.size(); ++j)
+                if (ser_m[j] >= scene.discharge.fit_from * total && ser_m[j] <= scene.discharge.fit_to * total) {
+                    ft.push_back(ser_t[j]);
+                    fm.push_back(ser_m[j]);
+                }
+            double b = 0, r2 = 0;
+            hopper::fit_line(ft, fm, snap->discharge_rate, b, r2);
+        }
+        worker.queue.push(std::move(snap));
+        t_read += seconds_since(t0);
+        char what[160];
+        std::snprintf(what, sizeof what, "t = %.3f s, %zu particles, %zu of %zu frames", si.time, n, k + 1, chosen.size());
+        progress.update(double(k + 1) / double(chosen.size()), what);
+    }
+    worker.finish();
+    progress.done();
+    const WorkerResult& res = worker.res;
+    if (!res.error.empty()) {
+        std::cerr << "error: render: " << res.error << "\n";
+        return 1;
+    }
+    print_summary(opt, o, res, seconds_since(t_start), 0.0, t_read, chosen.back()->time);
+    return 0;
+}
+
 std::function<int()> add_render_commands(CLI::App& app) {
     auto opt = std::make_shared<RenderOptions>();
     auto* cmd = app.add_subcommand("render", "Run a scene and write rendered frames (PNG), an MP4 movie, or a still, off-screen (OSMesa)");
-    cmd->add_option("scene", opt->scene, "Scene file (TOML), e.g. assets/scenes/lab.toml")->required();
+    cmd->add_option("scene", opt->scene, "Scene file (TOML), e.g. assets/scenes/lab.toml (none with --replay)");
+    cmd->add_option("--replay", opt->replay, "Draw the snapshots a run recorded (its run.h5, or its directory) instead of running: a movie of any stretch of a long run");
+    cmd->add_option("--start", opt->start, "With --replay: begin at the first snapshot at or after this simulated time (s)");
     cmd->add_option("--out", opt->out, "Frame directory (frame_00000.png ...); with --at, the still's .png file")->required();
     cmd->add_option("--colour,--color", opt->colour, "Colour field: " + field_names() + " (default velocity)");
     cmd->add_option("--view", opt->view, "Camera: side (section through the axis), top, iso (default: the scene's render.view, else side)");

@@ -22,7 +22,9 @@ struct LoadedScene {
 };
 
 struct RenderOptions {
-    std::string scene;
+    std::string scene;               ///< empty with --replay (the run file holds its scene)
+    std::string replay;              ///< draw the snapshots of this run file (run.h5, or its directory) instead of running
+    double start = -1;               ///< --replay: the first snapshot at or after this simulated time (< 0: the first)
     std::string out;                 ///< frame directory; with --at, the still's file name
     std::string colour = "velocity";
     std::string view;  ///< empty: the scene's render.view (default side)
@@ -49,6 +51,12 @@ std::string load_scene_and_view(const std::string& path, const std::vector<std::
 
 /// Runs `hopperdem render`; returns the exit code (0 ok, 1 failure, 2 bad input).
 int render_scene(const RenderOptions& opt);
+
+/// `hopperdem render --replay RUN.h5`: draws the snapshots a run recorded (output.snapshots)
+/// with the run's own scene (its walls, the gate open once the phase is the discharge) and the
+/// discharge series up to each snapshot, without simulating: a movie of any stretch of a long
+/// run from its run file. Same exit codes.
+int render_replay(const RenderOptions& opt);
 
 /// Adds the `render` subcommand to `app`. The returned function, called after parsing,
 /// runs it and returns its exit code if `render` was chosen, or -1 if not.
