@@ -616,6 +616,7 @@ TEST(GuiXvfb, ScriptedRunShowsParticlesAndPlots) {
     EXPECT_GT(curve, 150u) << "no discharge curve in the plot panel";
     EXPECT_NE(out.find("frames drawn"), std::string::npos);
     // The session's timeline (docs/gui.md; its figures printed, not asserted as timings).
+    EXPECT_NE(out.find("hopperdem gui: launch to the first frame "), std::string::npos) << out;
     EXPECT_NE(out.find("hopperdem gui: fill 1 ("), std::string::npos) << out;
     EXPECT_NE(out.find("after its start (filled)"), std::string::npos) << out;
     if (ffmpeg) {  // the movie of every frame drawn while recording, with the writer of `hopperdem render`
@@ -649,8 +650,10 @@ TEST(GuiXvfb, WholeTwoWidthSessionOfTheDefaultScene) {
     ASSERT_EQ(rc, 0) << out;
     std::istringstream lines(out);
     std::vector<std::string> fills;
-    for (std::string l; std::getline(lines, l);)
+    for (std::string l; std::getline(lines, l);) {
         if (l.rfind("hopperdem gui: fill ", 0) == 0) fills.push_back(l);
+        if (l.rfind("hopperdem gui: launch ", 0) == 0) std::printf("[ session  ] %s\n", l.c_str());
+    }
     std::printf("[ session  ] %.1f s wall in all\n", wall);
     for (const auto& l : fills) std::printf("[ session  ] %s\n", l.c_str());
     ASSERT_EQ(fills.size(), 3u) << out;

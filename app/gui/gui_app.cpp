@@ -17,8 +17,10 @@
 #include <GLFW/glfw3.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -300,7 +302,18 @@ void GuiApp::caption_and_colour_bar(const EngineFrame& fr) {
 
 // --- the window and the engine --------------------------------------------------------------
 
+namespace {
+std::chrono::steady_clock::time_point g_launch = std::chrono::steady_clock::now();  ///< run_gui's start
+}  // namespace
+
 bool GuiApp::open_window(int W, int H) {
+    // On a small machine a software renderer (llvmpipe) rasterises on one thread of its own
+    // rather than one per core: its threads otherwise take both cores at once every frame, and a
+    // parallel engine step waits for whichever of its workers was put aside (measured on the
+    // scripted session, 2 cores: the engine at 53.9 ns per particle-step beside llvmpipe's two
+    // threads, 43.6 beside one, at the same 15 frames a second; docs/gui.md). A GPU driver ignores
+    // the variable; a value the user set is kept.
+    if (std::max(1u, std::thread::hardware_concurrency()) <= 4) setenv("LP_NUM_THREADS", "1", 0);
     try {
         ctx_ = GlfwContext::create_current(W, H, "hopperdem - " + ui_scene_.name, true);
     } catch (const std::exception& e) {
@@ -308,6 +321,7 @@ bool GuiApp::open_window(int W, int H) {
                   << ". Without a display, write frames and movies with `hopperdem render SCENE --out DIR` (OSMesa).\n";
         return false;
     }
+    launch_wall_ = glfwGetTime() - std::chrono::duration<double>(std::chrono::steady_clock::now() - g_launch).count();
     glfwSwapInterval(0);  // the frame cap paces the loop, not the display
     if (const auto* r = reinterpret_cast<const char*>(gl::GetString(GL_RENDERER))) renderer_name_ = r;
     software_renderer_ = renderer_name_.find("llvmpipe") != std::string::npos || renderer_name_.find("softpipe") != std::string::npos;
@@ -315,13 +329,10 @@ bool GuiApp::open_window(int W, int H) {
 }
 
 bool GuiApp::start_engine() {
-    // llvmpipe draws on the CPU: on a small machine leave it a core (the status line shows it).
-    int threads = opt_.threads;
-    const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
-    if (threads < 0 && renderer_name_.find("llvmpipe") != std::string::npos && hw <= 4) {
-        const int scene_threads = ui_scene_.model.threads > 0 ? ui_scene_.model.threads : int(hw);
-        threads = std::max(1, std::min(scene_threads, int(hw) - 1));
-    }
+    // The engine takes the scene's threads (all cores by default) even beside llvmpipe: with
+    // llvmpipe on one thread (open_window) and the engine at nice 10, two engine threads beat one
+    // (43.6 against 65.5 ns per particle-step on the 2-core scripted session, docs/gui.md).
+    const int threads = opt_.threads;
     EngineOptions eo;
     eo.scene = opt_.scene;
     eo.sets = opt_.sets;
@@ -477,6 +488,7 @@ void GuiApp::present(const EngineFrame& fr, int W, int H, bool ui_now) {
     const double ts = glfwGetTime();
     glfwSwapBuffers(ctx_->window());
     prof_[3] += glfwGetTime() - ts;
+    if (frames_drawn_ == 0) first_frame_wall_ = glfwGetTime();
     ++frames_drawn_;
     ++fps_frames_;
     const double t = glfwGetTime();
@@ -550,6 +562,14 @@ void GuiApp::report_and_close() {
         std::fprintf(stderr, "hopperdem gui: per frame: interface %.1f ms, scene %.1f ms, interface layer %.1f ms (redrawn in %zu of %zu frames), swap %.1f ms%s\n",
                      1e3 * prof_[0] / double(frames_drawn_), 1e3 * prof_[1] / double(frames_drawn_), 1e3 * prof_[2] / double(frames_drawn_),
                      ui_renders_, frames_drawn_, 1e3 * prof_[3] / double(frames_drawn_), profile_ ? " (HOPPER_GUI_PROFILE: glFinish after each)" : "");
+    if (first_frame_wall_ >= 0) {
+        const auto& fills = timeline_.fills();
+        if (!fills.empty() && fills.front().settled >= 0)
+            std::fprintf(stderr, "hopperdem gui: launch to the first frame %.1f s, to the first settled bed %.1f s\n",
+                         first_frame_wall_ - launch_wall_, fills.front().settled - launch_wall_);
+        else
+            std::fprintf(stderr, "hopperdem gui: launch to the first frame %.1f s (no settled bed)\n", first_frame_wall_ - launch_wall_);
+    }
     for (const std::string& line : timeline_.report()) std::fprintf(stderr, "%s\n", line.c_str());
     frame_now_ = nullptr;
     ui_layer_.reset();
@@ -562,6 +582,7 @@ void GuiApp::report_and_close() {
 
 
 int run_gui(const GuiOptions& in) {
+    g_launch = std::chrono::steady_clock::now();
     GuiOptions opt = in;
     if (opt.scene.empty()) {
         opt.scene = "assets/scenes/watch.toml";  // the default for watching (docs/gui.md)

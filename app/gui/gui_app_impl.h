@@ -154,6 +154,8 @@ private:
     bool profile_ = std::getenv("HOPPER_GUI_PROFILE") != nullptr;
     double prof_[4] = {0, 0, 0, 0};  ///< seconds: interface build, scene draw, interface draw, swap
     double fps_t0_ = 0, start_wall_ = 0, fps_mean_ = 0, engine_ns_ = 0;
+    double launch_wall_ = 0;       ///< the launch (run_gui's start) on glfwGetTime()'s clock (unit: s; negative)
+    double first_frame_wall_ = -1; ///< the first frame drawn, on the same clock
     std::size_t fps_frames_ = 0;
     std::string renderer_name_;
     bool software_renderer_ = false;  ///< llvmpipe or softpipe: frames compete with the engine for the cores
