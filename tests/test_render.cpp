@@ -18,6 +18,7 @@
 #include "subprocess.h"
 
 #include "hopper/archive.h"
+#include "hopper/io/frame.h"
 #include "hopper/io/h5.h"
 
 #include <gtest/gtest.h>
@@ -34,6 +35,7 @@
 #include <memory>
 #include <random>
 #include <sstream>
+#include <variant>
 
 namespace fs = std::filesystem;
 using namespace hopperapp;
@@ -511,6 +513,51 @@ TEST(Render, ReplayOfARunFileDrawsWhatTheLiveRunDrew) {
     EXPECT_NE(msg.find("a scene file is required"), std::string::npos) << msg;
     EXPECT_FALSE(fs::exists(out / "bad"));
     EXPECT_FALSE(fs::exists(out / "bad.png"));
+}
+
+// A run still going holds HDF5's lock on its run file: the replay reads it without the lock,
+// as of the run's last flush (after each snapshot), with the snapshots' own discharged mass
+// for the plot where the run has not yet written its /discharge table.
+TEST(Render, ReplayOfARunFileStillBeingWritten) {
+    const auto out = fs::temp_directory_path() / "hopperdem_render_replay_live";
+    fs::remove_all(out);
+    fs::create_directories(out);
+    const std::string scene = std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/ci-small.toml";
+    auto loaded = hopper::load_scene(scene, {});
+    ASSERT_TRUE(std::holds_alternative<hopper::Scene>(loaded));
+    auto made = hopper::make_run(std::get<hopper::Scene>(loaded), 1);
+    ASSERT_TRUE(std::holds_alternative<hopper::RunSetup>(made));
+    hopper::Run& sim_run = *std::get<hopper::RunSetup>(made).run;
+    for (int s = 0; s < 200; ++s) ASSERT_EQ(sim_run.advance(), hopper::StepStatus::ok);
+    hopper::io::SnapshotFrame fr;
+    hopper::io::take_frame(sim_run.sim(), sim_run.hopper(), fr);
+    hopper::io::RunMeta meta;
+    meta.scene_name = "ci-small";
+    std::ifstream in(scene);
+    std::stringstream text;
+    text << in.rdbuf();
+    meta.scene_text = text.str();
+    hopper::io::RunFile rf;
+    std::string err, msg;
+    ASSERT_TRUE(rf.create(out / "run.h5", meta, err)) << err;
+    ASSERT_TRUE(rf.write_snapshot(fr, err)) << err;
+    char at[32];
+    std::snprintf(at, sizeof at, "%.9g", sim_run.sim().time());
+    ASSERT_EQ(run(std::string("render --replay ") + out.string() + " --at " + at + " --size 160x120 --quiet --out " +
+                      (out / "live.png").string(),
+                  &msg),
+              0)
+        << msg;
+    int w = 0, h = 0;
+    ASSERT_TRUE(png_size((out / "live.png").string(), w, h));
+    EXPECT_EQ(w, 160);
+    // The lock is what was in the way: forced on, the same replay is refused.
+    EXPECT_EQ(hoptest::run_hopperdem(std::string("render --replay ") + out.string() + " --at " + at + " --size 160x120 --quiet --out " +
+                                         (out / "locked.png").string(),
+                                     &msg, "HDF5_USE_FILE_LOCKING=TRUE"),
+              2)
+        << msg;
+    rf.close();
 }
 
 TEST(Render, BadInputExitsTwoWithOneLine) {

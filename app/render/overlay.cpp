@@ -167,7 +167,10 @@ void Overlay::build(const Snapshot& snap, const ColourRange& range, int width, i
     }
     ImGui::Text("particles %s", thousands(snap.size()).c_str());
     if (snap.hopper) {
-        ImGui::Text("discharged %.3f kg  (%s particles)", snap.discharged_mass, thousands(snap.discharged_count).c_str());
+        if (snap.discharged_count > 0 || snap.discharged_mass <= 0)
+            ImGui::Text("discharged %.3f kg  (%s particles)", snap.discharged_mass, thousands(snap.discharged_count).c_str());
+        else  // the count unknown (a replay of a run file still being written)
+            ImGui::Text("discharged %.3f kg", snap.discharged_mass);
         if (snap.discharge_rate > 0) ImGui::Text("rate %.3f kg/s (fit so far)", snap.discharge_rate);
         const float plot_w = 300 * s, plot_h = 90 * s;
         float hi = 0;

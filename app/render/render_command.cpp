@@ -504,6 +504,15 @@ int render_replay(const RenderOptions& opt) {
     if (!rd.read_column("/discharge", "t_since_open_s", ser_t, err) || !rd.read_column("/discharge", "mass_kg", ser_m, err) ||
         !rd.read_column("/discharge", "count", ser_n, err) || ser_t.size() != ser_m.size() || ser_t.size() != ser_n.size())
         ser_t.clear(), ser_m.clear(), ser_n.clear();
+    if (ser_t.empty()) {
+        // A run still going (or killed) has written no /discharge table yet: the snapshots' own
+        // discharged mass stands in for it, at the snapshots' interval (the counts unknown).
+        for (const auto& si : all)
+            if (si.phase == "discharging" || si.phase == "done") {
+                ser_t.push_back(si.time_since_open);
+                ser_m.push_back(si.discharged_mass);
+            }
+    }
     double filled = 0;
     if (!rd.read_attribute("/results", "particles_filled", filled)) rd.read_attribute("/psd/filled", "count", filled);
 
@@ -576,7 +585,7 @@ int render_replay(const RenderOptions& opt) {
             for (std::size_t j = 0; j < ser_t.size() && ser_t[j] <= si.time_since_open + eps; ++j) {
                 snap->series_t.push_back(float(ser_t[j]));
                 snap->series_mass.push_back(float(ser_m[j]));
-                snap->discharged_count = std::size_t(ser_n[j]);
+                if (j < ser_n.size()) snap->discharged_count = std::size_t(ser_n[j]);
             }
             // Out so far: the settled bed less what is left (a lost particle stops the run, so
             // none is missing from a snapshot); the series' last sample may be a little older.
