@@ -133,7 +133,7 @@ bool read_checkpoint(const fs::path& path, Archive& ar, std::string& err) {
         err = path.string() + " cannot be used: " + bad;
         return false;
     }
-    H f(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+    H f(open_read_only(path), H5Fclose);
     if (!f.ok()) { err = path.string() + " is not a readable HDF5 file"; return false; }
     std::string format;
     double complete = 0;

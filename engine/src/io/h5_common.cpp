@@ -24,6 +24,17 @@ hid_t lcpl_intermediate() {
     return p;
 }
 
+hid_t open_read_only(const fs::path& path) {
+    static hid_t fapl = [] {
+        const hid_t f = H5Pcreate(H5P_FILE_ACCESS);
+#if H5_VERSION_GE(1, 10, 7)
+        if (f >= 0) H5Pset_file_locking(f, false, true);
+#endif
+        return f;
+    }();
+    return H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl >= 0 ? fapl : H5P_DEFAULT);
+}
+
 bool attr_string(hid_t obj, const char* name, const std::string& value) {
     H type(H5Tcopy(H5T_C_S1), H5Tclose);
     H5Tset_size(type, value.size() + 1);  // with its terminating NUL

@@ -31,6 +31,11 @@ struct H {
 void quiet();
 /// A link-creation property list that creates intermediate groups.
 hid_t lcpl_intermediate();
+/// Opens a file read-only without HDF5's file lock (every reader of the engine opens files this
+/// way: the same process may not open one file with two locking settings): a run that is still
+/// writing its run file holds the lock, and a reader sees the file as of the run's last flush.
+/// Negative on failure.
+hid_t open_read_only(const fs::path& path);
 
 bool attr_string(hid_t obj, const char* name, const std::string& value);
 template <class T>

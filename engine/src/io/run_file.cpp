@@ -280,16 +280,11 @@ bool RunReader::open(const fs::path& path, std::string& err) {
 bool RunReader::open_hdf5(const fs::path& path, std::string& err) {
     std::error_code ec;
     file_bytes_ = fs::file_size(path, ec);
-    // Without the file lock: the run that writes this file holds it (HDF5 1.10 locks a file
-    // opened for writing), and a reader should still see it as of the run's last flush (after
-    // every snapshot), e.g. `render --replay` of a long run that is still going. An unsealed
-    // file is read whole in a child first (open()), so a write caught half-way is a refusal.
-    hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
-#if H5_VERSION_GE(1, 10, 7)
-    if (fapl >= 0) H5Pset_file_locking(fapl, false, true);
-#endif
-    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl >= 0 ? fapl : H5P_DEFAULT);
-    if (fapl >= 0) H5Pclose(fapl);
+    // Without the file lock (open_read_only): the run that writes this file holds it, and a
+    // reader still sees the file as of the run's last flush, e.g. `render --replay` of a long
+    // run that is still going. An unsealed file is read whole in a child first (open()), so a
+    // write caught half-way is a refusal.
+    const hid_t f = open_read_only(path);
     if (f < 0) { err = path.string() + " is not a readable HDF5 file"; return false; }
     file_ = f;
     std::string format;
