@@ -1,6 +1,7 @@
 #include "analyze_command.h"
 
 #include "figures.h"
+#include "run_scene.h"
 
 #include "hopper/io/analysis.h"
 #include "hopper/io/h5.h"
@@ -125,14 +126,7 @@ int analyze_command(const AnalyzeOptions& opt) {
                               : ". Fix: name the --out directory of a hopperdem run with output.snapshots = true\n");
         return 2;
     }
-    std::string text, sets, name;
-    rd.read_text("/scene/text", text, err);
-    rd.read_text("/scene/overrides", sets, err);
-    std::vector<std::string> ov;
-    std::stringstream ss(sets);
-    for (std::string line; std::getline(ss, line);)
-        if (!line.empty()) ov.push_back(line);
-    auto loaded = hopper::load_scene_text(text, "run.h5:/scene/text", ov);
+    auto loaded = load_run_scene(rd, "run.h5");
     hopper::Scene::Analysis settings;
     if (auto* sc = std::get_if<hopper::Scene>(&loaded)) settings = sc->analysis;
     return analyze_run_dir(opt, settings);

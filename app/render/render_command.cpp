@@ -3,6 +3,7 @@
 #include "hopper/io/h5.h"
 
 #include "../progress.h"
+#include "../run_scene.h"
 #include "render/frame.h"
 #include "render/image_io.h"
 #include "render/osmesa_context.h"
@@ -440,18 +441,9 @@ int render_replay(const RenderOptions& opt) {
     if (all.empty()) return bad("--replay " + h5.string() + ": the run file holds no snapshots. Fix: run with output.snapshots = true");
 
     // The run's scene, as it ran: its walls (and the view's default).
-    std::string text, set_text;
-    if (!rd.read_text("/scene/text", text, err)) return bad("--replay " + h5.string() + ": " + err);
-    rd.read_text("/scene/overrides", set_text, err);
-    std::vector<std::string> sets;
-    {
-        std::stringstream ss(set_text);
-        for (std::string line; std::getline(ss, line);)
-            if (!line.empty()) sets.push_back(line);
-    }
-    auto loaded = hopper::load_scene_text(text, h5.string() + ":/scene/text", sets);
+    auto loaded = load_run_scene(rd, h5.string());
     if (auto* e = std::get_if<hopper::SceneError>(&loaded))
-        return bad("--replay " + h5.string() + ": its scene no longer loads (" + e->message + ")");
+        return bad("--replay " + h5.string() + ": its scene does not load (" + e->message + ")");
     hopper::Scene scene = std::move(std::get<hopper::Scene>(loaded));
     const std::string view_word = opt.view.empty() ? scene.render_view : opt.view;
     const auto view = parse_view(view_word);
@@ -579,25 +571,20 @@ int render_replay(const RenderOptions& opt) {
         snap->discharged_count = 0;
         snap->discharge_rate = 0;
         if (open) {
-            // The series up to this snapshot, and the rate fitted as HopperRun::results() fits it:
-            // over the samples between fit_from and fit_to of the mass out so far.
-            std::vector<double> ft, fm;
-            for (std::size_t j = 0; j < ser_t.size() && ser_t[j] <= si.time_since_open + eps; ++j) {
-                snap->series_t.push_back(float(ser_t[j]));
-                snap->series_mass.push_back(float(ser_m[j]));
-                if (j < ser_n.size()) snap->discharged_count = std::size_t(ser_n[j]);
+            // The series up to this snapshot, and the rate fitted over it as the run fits it.
+            std::size_t upto = 0;
+            while (upto < ser_t.size() && ser_t[upto] <= si.time_since_open + eps) {
+                snap->series_t.push_back(float(ser_t[upto]));
+                snap->series_mass.push_back(float(ser_m[upto]));
+                if (upto < ser_n.size()) snap->discharged_count = std::size_t(ser_n[upto]);
+                ++upto;
             }
             // Out so far: the settled bed less what is left (a lost particle stops the run, so
             // none is missing from a snapshot); the series' last sample may be a little older.
             if (filled >= double(si.count)) snap->discharged_count = std::size_t(filled) - si.count;
-            const double total = si.discharged_mass;
-            for (std::size_t j = 0; j < snap->series_t.size(); ++j)
-                if (ser_m[j] >= scene.discharge.fit_from * total && ser_m[j] <= scene.discharge.fit_to * total) {
-                    ft.push_back(ser_t[j]);
-                    fm.push_back(ser_m[j]);
-                }
-            double b = 0, r2 = 0;
-            hopper::fit_line(ft, fm, snap->discharge_rate, b, r2);
+            const std::vector<double> st(ser_t.begin(), ser_t.begin() + std::ptrdiff_t(upto)),
+                sm(ser_m.begin(), ser_m.begin() + std::ptrdiff_t(upto));
+            snap->discharge_rate = hopper::fit_rate(st, sm, si.discharged_mass, scene.discharge.fit_from, scene.discharge.fit_to).rate;
         }
         worker.queue.push(std::move(snap));
         t_read += seconds_since(t0);

@@ -62,6 +62,17 @@ std::vector<Wall> hopper_walls(const HopperSpec& spec, double top) {
     return walls;
 }
 
+RateFit fit_rate(const std::vector<double>& t, const std::vector<double>& m, double total, double from, double to) {
+    std::vector<double> ft, fm;
+    for (std::size_t i = 0; i < t.size() && i < m.size(); ++i)
+        if (m[i] >= from * total && m[i] <= to * total) { ft.push_back(t[i]); fm.push_back(m[i]); }
+    RateFit f;
+    double b = 0;
+    fit_line(ft, fm, f.rate, b, f.r2);
+    if (!ft.empty()) { f.t0 = ft.front(); f.t1 = ft.back(); }
+    return f;
+}
+
 void fit_line(const std::vector<double>& t, const std::vector<double>& m, double& slope, double& intercept,
               double& r2) {
     const double n = double(t.size());
@@ -289,12 +300,14 @@ HopperResults HopperRun::results() const {
     r.end_reason = end_reason_;
     // Fit over the samples between fit_from and fit_to of the mass that left.
     std::vector<double> t, m;
-    const double total = mass_out_;
-    for (const auto& s : series_)
-        if (s.mass >= dis_.fit_from * total && s.mass <= dis_.fit_to * total) { t.push_back(s.t); m.push_back(s.mass); }
-    double b = 0;
-    fit_line(t, m, r.discharge_rate, b, r.r2);
-    if (!t.empty()) { r.fit_t0 = t.front(); r.fit_t1 = t.back(); }
+    t.reserve(series_.size());
+    m.reserve(series_.size());
+    for (const auto& s : series_) { t.push_back(s.t); m.push_back(s.mass); }
+    const RateFit fit = fit_rate(t, m, mass_out_, dis_.fit_from, dis_.fit_to);
+    r.discharge_rate = fit.rate;
+    r.r2 = fit.r2;
+    r.fit_t0 = fit.t0;
+    r.fit_t1 = fit.t1;
     const double g = sim_->model().gravity.norm();
     const auto& ps = psd_filled_;
     CorrelationInputs in;

@@ -108,6 +108,14 @@ std::vector<Wall> hopper_walls(const HopperSpec& spec, double top);
 void fit_line(const std::vector<double>& t, const std::vector<double>& m, double& slope, double& intercept,
               double& r2);
 
+/// The discharge rate as HopperRun::results() fits it: the line through the samples (t, m) whose
+/// mass lies between `from` and `to` of `total` (the mass out so far). Also the fit window's
+/// first and last time (0 without samples).
+struct RateFit {
+    double rate = 0, r2 = 0, t0 = 0, t1 = 0;
+};
+RateFit fit_rate(const std::vector<double>& t, const std::vector<double>& m, double total, double from, double to);
+
 
 class HopperRun final : public Run {
 public:
