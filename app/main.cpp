@@ -125,6 +125,7 @@ int main(int argc, char** argv) {
     study_cmd->add_option("--bed-height", study.bed_height, "The scene's bed height, for the shorter-bed rungs (m)");
     study_cmd->add_option("--set", study.sets, "Override a scene key in every run (repeatable)")->take_all();
     study_cmd->add_option("--seeds", study.seeds, "Random fills of the reference (the scatter band); each rung discharges every one of their settled beds (default 3)");
+    study_cmd->add_option("--first-seed", study.first_seed, "simulation.seed of the reference's first fill; the others follow (default 1)");
     study_cmd->add_option("--groups", study.groups, "Run only these groups of the ladder: dt, youngs_modulus, skin, bed (comma-separated; default all)")->delimiter(',');
 
     hopperapp::AnalyzeOptions analyze;

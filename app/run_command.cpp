@@ -636,6 +636,24 @@ nlohmann::ordered_json RunCommand::summary(const Outcome& o) const {
     j["kinetic_energy_J"] = e.kinetic();
     j["elastic_energy_J"] = e.elastic;
     j["potential_energy_J"] = e.potential;
+    if (const hopper::EnergyLedger& led = sim_.energy_ledger(); led.on) {
+        // The energy balance since the ledger's mark (the opening of a hopper): the energy now,
+        // plus what the contacts dissipated and removed particles carried away, against the
+        // energy then. The residual is what the integration made (> 0) or lost (docs/accuracy.md).
+        const double diss = led.dissipated_total(), res = led.residual(e);
+        auto& b = j["energy_balance"];
+        b["from_s"] = led.time_at_mark;
+        b["total_at_mark_J"] = led.total_at_mark;
+        b["total_now_J"] = e.total();
+        b["dissipated_J"] = diss;
+        b["dissipated_normal_J"] = led.dissipated.normal;
+        b["dissipated_tangential_J"] = led.dissipated.tangential;
+        b["dissipated_rolling_J"] = led.dissipated.rolling;
+        b["removed_J"] = led.removed;
+        b["stiffness_change_J"] = led.dissipated.stiffness;
+        b["residual_J"] = res;
+        b["residual_of_dissipated"] = diss > 0 ? res / diss : 0.0;
+    }
     j["neighbor_rebuilds"] = sim_.profile().rebuilds;
     j["neighbor_local_updates"] = sim_.profile().local_updates;
     char h[32];

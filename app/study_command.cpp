@@ -34,6 +34,10 @@ struct Outcome {
     double rate = 0, bulk = 0, tdis = 0, wall = 0;
     double overlap = 0;         ///< largest overlap ratio of the run
     long filled = 0;            ///< particles in the settled bed
+    /// The energy balance's residual over the discharge, as a fraction of what the contacts
+    /// dissipated (summary.json energy_balance; runs with simulation.energy_ledger = true).
+    bool has_energy = false;
+    double energy = 0;
     std::string note;
 };
 
@@ -70,6 +74,10 @@ Outcome run_rung(const std::string& scene, const Rung& r, const fs::path& dir, i
     o.wall = j.value("wall_time_s", 0.0);
     o.overlap = j.value("max_overlap_ratio", 0.0);
     o.filled = j.value("particles_filled", 0L);
+    if (j.contains("energy_balance")) {
+        o.has_energy = true;
+        o.energy = j["energy_balance"].value("residual_of_dissipated", 0.0);
+    }
     if (WEXITSTATUS(rc) != 0 || j.value("status", "") != "completed") {
         o.note = "stopped by a guard (see " + dir.string() + ".log)";
         return o;
@@ -143,6 +151,11 @@ int study_error_vs_time(const StudyOptions& opt) {
         std::cerr << "error: cannot open scene file '" << opt.scene << "'\n";
         return 2;
     }
+    if (opt.first_seed < 1 || opt.first_seed > 1000000) {
+        std::cerr << "error: --first-seed " << opt.first_seed << " is out of range [1, 1000000]: the seed of the reference's first "
+                  << "fill (the others follow it). Fix: e.g. --first-seed 1\n";
+        return 2;
+    }
     if (opt.seeds < 1 || opt.seeds > 20) {
         std::cerr << "error: --seeds " << opt.seeds << " is out of range [1, 20]: the number of random fills of the reference "
                   << "(the scatter band). Fix: e.g. --seeds 3\n";
@@ -181,6 +194,8 @@ int study_error_vs_time(const StudyOptions& opt) {
         }
     const fs::path out = opt.out.empty() ? fs::path("runs/study-error-vs-time") : fs::path(opt.out);
     const Rung ref_rung{"dt 0.5x (reference)", "reference", {"simulation.dt=1e-5", big}};
+    // Fills are numbered from 1 here; their seeds from --first-seed.
+    auto seed_of = [&](int s) { return s + opt.first_seed - 1; };
     auto with = [&](Rung r, int seed) {
         r.sets.push_back("simulation.seed=" + std::to_string(seed));
         r.sets.insert(r.sets.end(), opt.sets.begin(), opt.sets.end());
@@ -189,16 +204,16 @@ int study_error_vs_time(const StudyOptions& opt) {
     // The reference on each seed's fill, each writing its settled bed.
     std::vector<Outcome> refs;
     for (int s = 1; s <= opt.seeds; ++s) {
-        std::fprintf(stderr, "study: reference, seed %d of %d ...\n", s, opt.seeds);
-        const fs::path bed = out / ("bed-seed" + std::to_string(s) + ".h5");
-        refs.push_back(run_rung(opt.scene, with(ref_rung, s), out / ("reference-seed" + std::to_string(s)), opt.threads,
+        std::fprintf(stderr, "study: reference, seed %d (%d of %d) ...\n", seed_of(s), s, opt.seeds);
+        const fs::path bed = out / ("bed-seed" + std::to_string(seed_of(s)) + ".h5");
+        refs.push_back(run_rung(opt.scene, with(ref_rung, seed_of(s)), out / ("reference-seed" + std::to_string(seed_of(s))), opt.threads,
                                 " --save-bed '" + bed.string() + "'"));
         if (refs.back().jammed) {
             // A jam of the reference is a result of that fill (an arch over the outlet): its bed
             // is left out of the rungs and of the scatter band.
-            std::fprintf(stderr, "study: the reference on seed %d %s: its bed is left out\n", s, refs.back().note.c_str());
+            std::fprintf(stderr, "study: the reference on seed %d %s: its bed is left out\n", seed_of(s), refs.back().note.c_str());
         } else if (!refs.back().ok) {
-            std::cerr << "error: the reference run (seed " << s << ") failed: " << refs.back().note << "\n";
+            std::cerr << "error: the reference run (seed " << seed_of(s) << ") failed: " << refs.back().note << "\n";
             return refs.back().exit_code == 2 ? 2 : 1;  // the scene or a --set is bad input for every rung
         }
     }
@@ -223,11 +238,11 @@ int study_error_vs_time(const StudyOptions& opt) {
         const bool own_fill = r.group == "bed";
         for (int s = own_fill ? int(ref0) + 1 : 1; s <= (own_fill ? int(ref0) + 1 : opt.seeds); ++s) {
             if (!refs[std::size_t(s - 1)].ok) continue;  // that seed's reference jammed
-            std::fprintf(stderr, "study: %s%s ...\n", r.name.c_str(), own_fill ? " (its own fill)" : (", bed of seed " + std::to_string(s)).c_str());
-            const fs::path bed = out / ("bed-seed" + std::to_string(s) + ".h5");
+            std::fprintf(stderr, "study: %s%s ...\n", r.name.c_str(), own_fill ? " (its own fill)" : (", bed of seed " + std::to_string(seed_of(s))).c_str());
+            const fs::path bed = out / ("bed-seed" + std::to_string(seed_of(s)) + ".h5");
             std::string dir = r.name;
             for (char& c : dir) if (!std::isalnum(static_cast<unsigned char>(c))) c = '-';
-            row.runs.push_back(run_rung(opt.scene, with(r, s), out / (dir + "-seed" + std::to_string(s)), opt.threads,
+            row.runs.push_back(run_rung(opt.scene, with(r, seed_of(s)), out / (dir + "-seed" + std::to_string(seed_of(s))), opt.threads,
                                         own_fill ? std::string() : " --bed '" + bed.string() + "'"));
             row.seed.push_back(std::size_t(s - 1));
             const Outcome& o = row.runs.back();
@@ -251,22 +266,31 @@ int study_error_vs_time(const StudyOptions& opt) {
     if (nok > 1) md << ", standard deviation " << pct(sd / mean) << " of it (the scatter band: a rung's error below it is not resolved by one fill)";
     md << ". Each rung of dt, Young's modulus and skin discharges the reference's settled bed of each seed; its error is against the "
           "same bed's reference (mean, and the range over the seeds). The shorter beds fill their own (seed 1).\n\n";
-    md << "| setting | beds | rate (kg/s) | rate error (mean) | range over beds | bulk density error | discharge time error | largest overlap | wall time (s) |\n"
-       << "|---|---|---|---|---|---|---|---|---|\n";
-    csv << "setting,group,ok,rate_kg_s,rate_error,bulk_density,bulk_error,discharge_time_s,time_error,wall_time_s,rate_error_min,rate_error_max,beds,max_overlap_ratio,scatter_sd\n";
+    // The energy balance's column where the runs kept the ledger (--set simulation.energy_ledger=true).
+    bool energy = false;
+    for (const auto& o : refs) energy |= o.has_energy;
+    for (const auto& row : rows)
+        for (const auto& o : row.runs) energy |= o.has_energy;
+    auto energy_cell = [&](double e, bool has) { return energy ? (has ? " " + pct(e) + " |" : " |") : std::string(); };
+    md << "| setting | beds | rate (kg/s) | rate error (mean) | range over beds | bulk density error | discharge time error | largest overlap | wall time (s) |"
+       << (energy ? " energy residual (of the dissipated) |" : "") << "\n"
+       << "|---|---|---|---|---|---|---|---|---|" << (energy ? "---|" : "") << "\n";
+    csv << "setting,group,ok,rate_kg_s,rate_error,bulk_density,bulk_error,discharge_time_s,time_error,wall_time_s,rate_error_min,rate_error_max,beds,max_overlap_ratio,scatter_sd,energy_residual\n";
     for (std::size_t s = 0; s < refs.size(); ++s) {
         const auto& o = refs[s];
         if (!o.ok) {
-            md << "| reference, seed " << s + 1 << " | own fill | " << o.note << " | | | | | | " << fmt(o.wall) << " |\n";
-            csv << "reference, seed " << s + 1 << ",scatter,jam,,,,,,," << o.wall << ",,,1,,\n";
+            md << "| reference, seed " << seed_of(int(s) + 1) << " | own fill | " << o.note << " | | | | | | " << fmt(o.wall) << " |"
+               << energy_cell(0, false) << "\n";
+            csv << "reference, seed " << seed_of(int(s) + 1) << ",scatter,jam,,,,,,," << o.wall << ",,,1,,,\n";
             continue;
         }
-        md << "| reference, seed " << s + 1 << " | own fill | " << fmt(o.rate, 5) << " | " << pct(o.rate / ref.rate - 1) << " | | "
-           << pct(o.bulk / ref.bulk - 1) << " | " << pct(o.tdis / ref.tdis - 1) << " | " << fmt(o.overlap, 3) << " | " << fmt(o.wall) << " |\n";
-        csv << (s == ref0 ? std::string("dt 0.5x (reference)") : "reference, seed " + std::to_string(s + 1)) << ","
+        md << "| reference, seed " << seed_of(int(s) + 1) << " | own fill | " << fmt(o.rate, 5) << " | " << pct(o.rate / ref.rate - 1) << " | | "
+           << pct(o.bulk / ref.bulk - 1) << " | " << pct(o.tdis / ref.tdis - 1) << " | " << fmt(o.overlap, 3) << " | " << fmt(o.wall) << " |"
+           << energy_cell(o.energy, o.has_energy) << "\n";
+        csv << (s == ref0 ? std::string("dt 0.5x (reference)") : "reference, seed " + std::to_string(seed_of(int(s) + 1))) << ","
             << (s == ref0 ? "reference" : "scatter") << ",1," << o.rate << "," << o.rate / ref.rate - 1 << "," << o.bulk << ","
             << o.bulk / ref.bulk - 1 << "," << o.tdis << "," << o.tdis / ref.tdis - 1 << "," << o.wall << ",,," << 1 << "," << o.overlap
-            << "," << (nok > 1 ? sd / mean : 0.0) << "\n";
+            << "," << (nok > 1 ? sd / mean : 0.0) << "," << (o.has_energy ? fmt(o.energy, 6) : std::string()) << "\n";
     }
     std::vector<Rung> plot_rungs;
     std::vector<Outcome> plot_out;
@@ -276,11 +300,14 @@ int study_error_vs_time(const StudyOptions& opt) {
         for (const auto& o : row.runs) if (o.ok) ok.push_back(&o);
         if (ok.empty()) {
             const Outcome& o = row.runs.front();
-            md << "| " << r.name << " | " << row.runs.size() << " | " << o.note << " | | | | | | " << fmt(o.wall) << " |\n";
-            csv << r.name << "," << r.group << (o.jammed ? ",jam" : ",0") << ",,,,,,," << o.wall << ",,," << row.runs.size() << ",,\n";
+            md << "| " << r.name << " | " << row.runs.size() << " | " << o.note << " | | | | | | " << fmt(o.wall) << " |"
+               << energy_cell(0, false) << "\n";
+            csv << r.name << "," << r.group << (o.jammed ? ",jam" : ",0") << ",,,,,,," << o.wall << ",,," << row.runs.size() << ",,,\n";
             continue;
         }
         double e = 0, emin = 1e300, emax = -1e300, rate = 0, bulk = 0, tdis = 0, wall = 0, ov = 0, be = 0, te = 0;
+        double en = 0;  // the energy residual, mean over the runs that kept the ledger
+        int nen = 0;
         for (std::size_t k = 0; k < row.runs.size(); ++k) {
             const Outcome& o = row.runs[k];
             if (!o.ok) continue;
@@ -289,7 +316,9 @@ int study_error_vs_time(const StudyOptions& opt) {
             e += ek; emin = std::min(emin, ek); emax = std::max(emax, ek);
             rate += o.rate; bulk += o.bulk; tdis += o.tdis; wall += o.wall; ov = std::max(ov, o.overlap);
             be += o.bulk / rf.bulk - 1; te += o.tdis / rf.tdis - 1;
+            if (o.has_energy) { en += o.energy; ++nen; }
         }
+        if (nen) en /= nen;
         const double n = double(ok.size());
         e /= n; rate /= n; bulk /= n; tdis /= n; wall /= n; be /= n; te /= n;
         std::string beds = std::to_string(ok.size());
@@ -302,9 +331,9 @@ int study_error_vs_time(const StudyOptions& opt) {
         if (r.group == "bed") beds = "own fill";
         md << "| " << r.name << " | " << beds << " | " << fmt(rate, 5) << " | " << pct(e) << " | "
            << (ok.size() > 1 ? pct(emin) + " .. " + pct(emax) : std::string()) << " | " << pct(be) << " | " << pct(te) << " | "
-           << fmt(ov, 3) << " | " << fmt(wall) << " |\n";
+           << fmt(ov, 3) << " | " << fmt(wall) << " |" << energy_cell(en, nen > 0) << "\n";
         csv << r.name << "," << r.group << ",1," << rate << "," << e << "," << bulk << "," << be << "," << tdis << "," << te << ","
-            << wall << "," << emin << "," << emax << "," << ok.size() << "," << ov << ",\n";
+            << wall << "," << emin << "," << emax << "," << ok.size() << "," << ov << ",," << (nen ? fmt(en, 6) : std::string()) << "\n";
         Outcome p;
         p.ok = true;
         p.rate = ref.rate * (1 + e);

@@ -12,6 +12,7 @@ struct StudyOptions {
     int threads = -1;
     double bed_height = 0.06;   ///< the scene's fill.bed_height, for the shorter-bed rungs (unit: m)
     std::vector<std::string> sets;
+    int first_seed = 1;                ///< simulation.seed of the first fill; the others follow
     int seeds = 3;                     ///< random fills of the reference: the scatter band, and the beds each rung discharges
     std::vector<std::string> groups;   ///< the ladder's groups to run (dt, youngs_modulus, skin, bed; empty: all)
 };

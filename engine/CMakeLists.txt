@@ -10,6 +10,7 @@ set(HOPPER_ENGINE_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/src/sim/lists.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/sim/guards.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/sim/checkpoint.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/sim/ledger.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/simd/cpu.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/simd/kernel.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/simd/stages.cpp

@@ -13,6 +13,7 @@ function(hopper_test name)
 endfunction()
 
 hopper_test(test_contact)
+hopper_test(test_ledger)
 hopper_test(test_neighbor)
 hopper_test(test_periodic)
 hopper_test(test_walls)

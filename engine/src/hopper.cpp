@@ -133,6 +133,7 @@ HopperRun::HopperRun(const Model& base, const HopperSpec& hopper, const PsdSpec&
     auto walls = hopper_walls(hopper_, top_);
     model.walls.insert(model.walls.begin(), walls.begin(), walls.end());
     sim_ = std::make_unique<Simulation>(std::move(model), std::move(P));
+    sim_->set_energy_ledger(false);  // the fill takes none: the ledger starts at the opening
 }
 
 double HopperRun::progress() const {
@@ -178,6 +179,7 @@ void HopperRun::open_outlet() {
     }
     if (opened_) return;
     sim_->open_gate();
+    sim_->mark_energy_ledger();  // the energy balance of the discharge (Model::energy_ledger)
     opened_ = true;
     open_time_ = sim_->time();
     next_sample_ = 0;
@@ -465,6 +467,8 @@ std::string HopperRun::load(const Archive& ar) {
             log_ += o.str();
         }
     }
+    // The energy ledger of a discharge whose checkpoint was written without one: from here.
+    if (opened_ && phase_ == Phase::discharging && !sim_->energy_ledger().on) sim_->mark_energy_ledger();
     return "";
 }
 
@@ -496,6 +500,7 @@ std::string HopperRun::load_bed(const Archive& ar) {
     if (g != sim_->model().gravity) sim_->set_gravity(g);  // (resets the energy guard's reference)
     sim_->set_interactions(pp, pw);
     if (!opened_ && open_now) open_outlet();
+    else if (opened_) sim_->mark_energy_ledger();  // this run's dt and contact law: the ledger from here
     return "";
 }
 

@@ -234,6 +234,13 @@ void simulation_records(Builder& b) {
     b.integer<std::uint64_t>("simulation.energy_check_every", 1, 1e9,
                              "Steps between two looks of the energy guard (each costs one pass over the contacts).",
                              [](Scene& s, Ref) -> std::uint64_t& { return s.model.energy_check_every; });
+    b.boolean("simulation.energy_ledger",
+              "Keep the energy balance: what the contacts dissipate each step (normal damping, tangential damping and "
+              "sliding, rolling resistance) and what removed particles carry away, from the opening of a hopper (else "
+              "the start). summary.json's energy_balance then gives the residual: the energy the integration made or "
+              "lost. Costs a second contact pass each step (about twice the wall time of a discharge); off, nothing. "
+              "See docs/accuracy.md.",
+              [](Scene& s, Ref) -> bool& { return s.model.energy_ledger; });
     b.group = "Simulation";
     then(b.real("simulation.end_time", "s", 0, 1e4,
                 "Simulated time at which the run ends. Hopper scenes run until the discharge ends unless this is set.",

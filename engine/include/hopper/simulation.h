@@ -73,6 +73,9 @@ struct Model {
     double max_energy_rise = 0.5;
     /// The energy guard looks every this many steps (it costs one pass over the contacts).
     std::uint64_t energy_check_every = 500;
+    /// Keep the energy ledger (EnergyLedger): what the contacts dissipate each step and what
+    /// removed particles carry away. Off: no contact pays anything for it.
+    bool energy_ledger = false;
 };
 
 /// Energies of the current state (unit: J).
@@ -83,6 +86,25 @@ struct Energies {
     double potential = 0;   ///< -sum m g.x
     double kinetic() const { return kinetic_translational + kinetic_rotational; }
     double total() const { return kinetic() + elastic + potential; }
+};
+
+/// The energy ledger since its last mark (Model::energy_ledger; Simulation::mark_energy_ledger):
+/// the total energy then, what the contacts have dissipated since (contact_dissipation(), each
+/// step's pair and wall contacts), and the kinetic plus potential energy of the particles removed
+/// since. Particles placed by editing the state are not in it (mark after a fill). (unit: J)
+struct EnergyLedger {
+    bool on = false;
+    double time_at_mark = 0;    ///< (unit: s)
+    double total_at_mark = 0;   ///< Energies::total() at the mark
+    ContactDissipation dissipated;
+    double removed = 0;
+    double dissipated_total() const { return dissipated.normal + dissipated.tangential + dissipated.rolling; }
+    /// What the integration has made out of nothing (> 0) or lost unaccounted (< 0) since the
+    /// mark: the energy now, plus what was dissipated and carried away, less the energy at the
+    /// mark and what the springs' stiffness change made (ContactDissipation::stiffness).
+    double residual(const Energies& now) const {
+        return now.total() + dissipated_total() + removed - total_at_mark - dissipated.stiffness;
+    }
 };
 
 /// Wall time spent in each stage of the step (unit: s; for the stages that run per row block,
@@ -152,6 +174,16 @@ public:
     std::size_t contacts() const { return n_contacts_; }
 
     Energies energies() const;
+    /// The energy ledger (Model::energy_ledger; on false where the model does not keep one).
+    const EnergyLedger& energy_ledger() const { return ledger_; }
+    /// Starts the ledger afresh from the present state where the model keeps one (HopperRun: at
+    /// the opening).
+    void mark_energy_ledger();
+    /// Holds the ledger (off: no step pays for it until the next mark) or marks it (on).
+    void set_energy_ledger(bool on) {
+        if (on) mark_energy_ledger();
+        else ledger_ = EnergyLedger{};
+    }
     /// FNV-1a hash of positions, velocities and angular velocities (bitwise).
     std::uint64_t state_hash() const;
 
@@ -258,6 +290,18 @@ private:
     // plus elastic energy since the last reset.
     double e_low_ = 0, e_active_max_ = 0;
     bool e_valid_ = false;
+    EnergyLedger ledger_;
+    // The energy ledger (ledger.cpp): the springs kept before the force pass; after the kick,
+    // each contact's dissipation with the law's forces at the half-step velocities the pass
+    // used and their work at the full-step velocities (time-centred), added in thread order.
+    void keep_springs();
+    /// After the kick: the half-step velocities, the pairs' pass (ledger_pairs) and the walls'.
+    template <bool Tang, RollingModel Roll, bool Clamp>
+    void ledger_contacts();
+    void ledger_pairs();
+    struct PairPassArgs;  ///< (sim/workspace.h)
+    /// One pass over each thread's rows of pairs: the pair_contacts stage, or the ledger's.
+    void pair_pass(const PairPassArgs& a);
 };
 
 }  // namespace hopper

@@ -79,6 +79,16 @@ void Simulation::save(Archive& ar, const std::string& pre) const {
     for (const auto& w : model_.walls) enabled.push_back(w.enabled ? 1 : 0);
     ar.put(pre + "wall_enabled", enabled);
     // The live parameters (the GUI may have changed them since the scene was read), by name.
+    // The energy ledger (Model::energy_ledger), by name.
+    if (ledger_.on) {
+        ar.put(pre + "ledger/time_at_mark_s", ledger_.time_at_mark);
+        ar.put(pre + "ledger/total_at_mark_J", ledger_.total_at_mark);
+        ar.put(pre + "ledger/dissipated_normal_J", ledger_.dissipated.normal);
+        ar.put(pre + "ledger/dissipated_tangential_J", ledger_.dissipated.tangential);
+        ar.put(pre + "ledger/dissipated_rolling_J", ledger_.dissipated.rolling);
+        ar.put(pre + "ledger/stiffness_J", ledger_.dissipated.stiffness);
+        ar.put(pre + "ledger/removed_J", ledger_.removed);
+    }
     ar.put(pre + "live/dt", model_.dt);
     ar.put(pre + "live/gravity", std::vector<Vec3>{model_.gravity});
     put_interaction(ar, pre + "live/particle_particle/", model_.particle_particle);
@@ -149,6 +159,17 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
         for (std::size_t q = 0; q < lp.j.size() && ok; ++q) ok = lp.owner[q] < N && lp.j[q] < N;
         if (!ok) return "the checkpoint's loose pairs do not match its lists";
     }
+    // The energy ledger (absent from checkpoints written without it: it then starts at the load).
+    EnergyLedger led;
+    const bool led_saved = ar.find(pre + "ledger/total_at_mark_J");
+    if (led_saved && (!ar.get_scalar(pre + "ledger/time_at_mark_s", led.time_at_mark) ||
+                      !ar.get_scalar(pre + "ledger/total_at_mark_J", led.total_at_mark) ||
+                      !ar.get_scalar(pre + "ledger/dissipated_normal_J", led.dissipated.normal) ||
+                      !ar.get_scalar(pre + "ledger/dissipated_tangential_J", led.dissipated.tangential) ||
+                      !ar.get_scalar(pre + "ledger/dissipated_rolling_J", led.dissipated.rolling) ||
+                      !ar.get_scalar(pre + "ledger/stiffness_J", led.dissipated.stiffness) ||
+                      !ar.get_scalar(pre + "ledger/removed_J", led.removed)))
+        return ar.error();
     // Each particle's share of the adaptive skin (older checkpoints: none, the lists are rebuilt).
     std::vector<double> sh;
     if (ar.find(pre + "skin_share") && !ar.get(pre + "skin_share", sh)) return ar.error();
@@ -183,6 +204,12 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
     max_overlap_at_ = Index(at);
     report_ = StepReport{};
     lists_changed();  // the row blocks follow the lists (the uninterrupted run set them from the same lists)
+    if (model_.energy_ledger && led_saved) {
+        led.on = true;
+        ledger_ = led;
+    } else if (ledger_.on) {
+        mark_energy_ledger();  // saved without it: from here
+    }
     return "";
 }
 

@@ -421,14 +421,16 @@ void Simulation::balance_rows() {
 
 void Simulation::remove_particles(const std::vector<char>& keep) {
     const std::size_t Nold = p_.size();
-    if (e_valid_) {
-        // The energy guard's baseline loses what the removed particles carry away.
+    if (e_valid_ || ledger_.on) {
+        // The energy guard's baseline loses what the removed particles carry away; the ledger
+        // counts it.
         double gone = 0;
         for (std::size_t i = 0; i < Nold; ++i)
             if (!keep[i])
                 gone += 0.5 * p_.mass[i] * p_.v[i].squaredNorm() + 0.5 * p_.inertia[i] * p_.w[i].squaredNorm() -
                         p_.mass[i] * model_.gravity.dot(p_.x[i]);
-        e_low_ -= gone;
+        if (e_valid_) e_low_ -= gone;
+        if (ledger_.on) ledger_.removed += gone;
     }
     auto old_to_new = p_.compact(keep);
     if (need_rebuild_ || pairs_.offset.size() != Nold + 1 || wlist_.offset.size() != Nold + 1 || x_at_build_.size() != Nold ||

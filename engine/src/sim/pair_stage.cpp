@@ -43,6 +43,56 @@ struct PairRows {
     double maxov = 0;
     Index maxat = 0;
     std::size_t ncont = 0;
+    // The energy ledger's pass (Simulation::ledger_pairs): the law evaluated again on the kept
+    // springs and the half-step velocities (body), its work taken at the full-step ones; the
+    // forces are not scattered.
+    using Ledger = PairLedgerInputs;
+    Ledger* ledger = nullptr;
+
+    /// The ledger's part of a batch the kernel has evaluated; s2, m2: |spring|^2 and
+    /// |rolling spring|^2 of each lane before it.
+    void ledger_batch(const double* s2, const double* m2) {
+        Ledger& L = *ledger;
+        for (int l = 0; l < B.n; ++l) {
+            const std::size_t i = B.i[l], j = B.j[l];
+            const double dist = std::sqrt(B.d2[l]);
+            const Vec3 d(B.dx[l], B.dy[l], B.dz[l]), n = d / dist;
+            const double ri = B.ri[l], rj = B.rj[l], rs = ri + rj, delta = B.delta[l], reff = ri * rj / rs;
+            const Vec3 f(B.fx[l], B.fy[l], B.fz[l]);
+            const double fn = -f.dot(n);
+            const double sqrt_rd = std::sqrt(reff * delta);
+            const double fn_el = (4.0 / 3.0) * B.ys[l] * sqrt_rd * delta;
+            const Vec3 vf = Vec3(L.vf + 3 * i) - Vec3(L.vf + 3 * j), wfi(L.wf + 3 * i), wfj(L.wf + 3 * j);
+            // The overlap at the step's start: the drift undone.
+            const double delta_old = rs - (d - dt * (Vec3(L.vh + 3 * j) - Vec3(L.vh + 3 * i))).norm();
+            L.sum.normal += (fn - fn_el) * vf.dot(n) * dt;
+            Vec3 tqi = Vec3::Zero(), tqj = Vec3::Zero();
+            if (L.tang) {
+                const Vec3 ft = f + fn * n;
+                const double li = ri - 0.5 * delta, lj = rj - 0.5 * delta;
+                const Vec3 vc = vf + (li * wfi + lj * wfj).cross(n);
+                const double st = 8.0 * B.gs[l] * sqrt_rd;
+                const double st_old = delta_old > 0 ? 8.0 * B.gs[l] * std::sqrt(reff * delta_old) : st;
+                const double snew2 = B.hx[l] * B.hx[l] + B.hy[l] * B.hy[l] + B.hz[l] * B.hz[l];
+                L.sum.tangential += -ft.dot(vc) * dt - 0.5 * st * (snew2 - s2[l]);
+                L.sum.stiffness += 0.5 * (st - st_old) * s2[l];
+                const Vec3 q = n.cross(ft);
+                tqi = li * q;
+                tqj = lj * q;
+            }
+            if (L.roll != RollingModel::none) {
+                const Vec3 mi = Vec3(B.tix[l], B.tiy[l], B.tiz[l]) - tqi, mj = Vec3(B.tjx[l], B.tjy[l], B.tjz[l]) - tqj;
+                L.sum.rolling += -(mi.dot(wfi) + mj.dot(wfj)) * dt;
+                if (L.roll == RollingModel::epsd) {
+                    const double kr = 8.0 * B.gs[l] * sqrt_rd * reff * reff;
+                    const double kr_old = delta_old > 0 ? 8.0 * B.gs[l] * std::sqrt(reff * delta_old) * reff * reff : kr;
+                    const double mnew2 = B.rhx[l] * B.rhx[l] + B.rhy[l] * B.rhy[l] + B.rhz[l] * B.rhz[l];
+                    L.sum.rolling -= 0.5 * (mnew2 - m2[l]) / kr;
+                    L.sum.stiffness += 0.5 * m2[l] * (1.0 / kr - 1.0 / kr_old);
+                }
+            }
+        }
+    }
 
     template <bool Rec>
     void flush() {
@@ -55,9 +105,20 @@ struct PairRows {
         // never its remainder loop, whose rounding may differ. A contact's forces do not
         // depend on where in a batch it lands.
         const int n = B.n;
+        double s2[simd::PairBatch::kLanes], m2[simd::PairBatch::kLanes];
+        if (ledger)
+            for (int l = 0; l < n; ++l) {
+                s2[l] = ledger->tang ? B.hx[l] * B.hx[l] + B.hy[l] * B.hy[l] + B.hz[l] * B.hz[l] : 0.0;
+                m2[l] = ledger->roll == RollingModel::epsd ? B.rhx[l] * B.rhx[l] + B.rhy[l] * B.rhy[l] + B.rhz[l] * B.rhz[l] : 0.0;
+            }
         B.n = (n + 7) & ~7;
         kernel(B, dt);
         B.n = n;
+        if (ledger) {
+            ledger_batch(s2, m2);
+            B.n = 0;
+            return;
+        }
         int at = -1;
         const double r = st.store(B, hist, rhist, maxov, at);
         if (at >= 0) { maxov = r; maxat = B.ri[at] < B.rj[at] ? B.i[at] : B.j[at]; }
@@ -96,16 +157,37 @@ struct PairRows {
 
 void Simulation::pair_contacts() {
     const auto t0 = std::chrono::steady_clock::now();
+    pair_pass(PairPassArgs(parts_, pairs_.hist, pairs_.rhist, loose_.hist, loose_.rhist, p_.v, p_.w));
+    prof_.pair_contacts += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void Simulation::ledger_pairs() {
+    Workspace& ws = *ws_;
+    PairLedgerInputs L;
+    L.vf = raw(p_.v); L.wf = raw(p_.w); L.vh = raw(ws.ledger_vh);
+    L.tang = parts_.tangential;
+    L.roll = parts_.rolling;
+    PairPassArgs a(parts_, ws.ledger_hist, ws.ledger_rhist, ws.ledger_loose_hist, ws.ledger_loose_rhist, ws.ledger_vh,
+                   ws.ledger_wh);
+    a.ledger = &L;
+    a.sums = &ws.dissipated;
+    pair_pass(a);
+}
+
+void Simulation::pair_pass(const PairPassArgs& a) {
     const std::size_t N = p_.size();
     Workspace& ws = *ws_;
-    ws.begin_pass(pool_->serial(N) ? 1 : pool_->size());
+    const int T = pool_->serial(N) ? 1 : pool_->size();
+    const bool ledger = a.ledger != nullptr;
+    if (!ledger) ws.begin_pass(T);
+    else a.sums->assign(std::size_t(T), ContactDissipation{});
     if (ws.pair_owner.size() != pairs_.j.size()) lists_changed();
     const std::size_t nm = model_.materials.size();
     const Vec3 L = model_.domain.length();
-    const bool rec = parts_.record_force;
+    const bool rec = parts_.record_force && !ledger;
     // The step's drift has zeroed the forces and torques (no pass of its own over them).
-    const bool zero = !ws.forces_zeroed;
-    ws.forces_zeroed = false;
+    const bool zero = !ws.forces_zeroed && !ledger;
+    if (!ledger) ws.forces_zeroed = false;
     for_rows(N, [&](std::size_t b, std::size_t e, int tid) {
         // Each thread owns the rows [b, e): it writes the forces of its own particles directly
         // and keeps what it adds to other threads' particles as ghosts, applied by their owner
@@ -117,25 +199,25 @@ void Simulation::pair_contacts() {
         // the two threads' push_backs do not write the headers of ghosts[0] and ghosts[1],
         // which share a cache line.
         std::vector<ContactGhost> ghosts;
-        ghosts.swap(ws.ghosts[tid]);
+        if (!ledger) ghosts.swap(ws.ghosts[tid]);
         ghosts.clear();
         simd::PairBatch& B = *ws.batch[tid];
         // One particle material: the pair constants are the same in every lane, set once.
         if (nm == 1)
             for (int l = 0; l < simd::PairBatch::kLanes; ++l) put_constants(B, l, pp_[0]);
-        double* hist = parts_.tangential ? raw(pairs_.hist) : nullptr;
-        double* rhist = parts_.rolling == RollingModel::epsd ? raw(pairs_.rhist) : nullptr;
         PairRows rows{B, *ws.stages, ws.pack, ws.kernel, {}, {}, pp_.data(), p_.material.data(), nm, model_.dt,
-                      p_.f.data(), p_.t.data(), rec ? p_.force_sum.data() : nullptr, hist, rhist, Index(b), Index(e), &ghosts};
+                      p_.f.data(), p_.t.data(), rec ? p_.force_sum.data() : nullptr, a.hist, a.rhist, Index(b), Index(e), &ghosts};
+        PairLedgerInputs led;
+        if (ledger) { led = *a.ledger; rows.ledger = &led; }
         rows.src.x = raw(p_.x); rows.src.r = p_.radius.data();
-        rows.src.owner = ws.pair_owner.data(); rows.src.j = pairs_.j.data(); rows.src.hist = hist;
-        rows.src.rhist = rhist;
+        rows.src.owner = ws.pair_owner.data(); rows.src.j = pairs_.j.data(); rows.src.hist = a.hist;
+        rows.src.rhist = a.rhist;
         if (!pairs_.image.empty()) {
             rows.src.image = pairs_.image.data();
             rows.src.L[0] = L.x(); rows.src.L[1] = L.y(); rows.src.L[2] = L.z();
         }
-        rows.body.v = raw(p_.v); rows.body.w = raw(p_.w); rows.body.m = p_.mass.data();
-        rows.body.iinv = p_.inv_inertia.data(); rows.body.hist = hist; rows.body.rhist = rhist;
+        rows.body.v = a.v; rows.body.w = a.w; rows.body.m = p_.mass.data();
+        rows.body.iinv = p_.inv_inertia.data(); rows.body.hist = a.hist; rows.body.rhist = a.rhist;
         if (rec) rows.run<true>(pairs_.offset[b], pairs_.offset[e]);
         else rows.run<false>(pairs_.offset[b], pairs_.offset[e]);
         // The loose pairs of the thread's rows (local list updates since the last build).
@@ -143,22 +225,24 @@ void Simulation::pair_contacts() {
             const auto lb = std::lower_bound(loose_.owner.begin(), loose_.owner.end(), Index(b));
             const auto le = std::lower_bound(lb, loose_.owner.end(), Index(e));
             if (lb != le) {
-                double* lh = parts_.tangential ? raw(loose_.hist) : nullptr;
-                double* lr = parts_.rolling == RollingModel::epsd ? raw(loose_.rhist) : nullptr;
-                rows.hist = lh; rows.rhist = lr;
-                rows.src.owner = loose_.owner.data(); rows.src.j = loose_.j.data(); rows.src.hist = lh; rows.src.rhist = lr;
-                rows.body.hist = lh; rows.body.rhist = lr;
+                rows.hist = a.loose_hist; rows.rhist = a.loose_rhist;
+                rows.src.owner = loose_.owner.data(); rows.src.j = loose_.j.data(); rows.src.hist = a.loose_hist;
+                rows.src.rhist = a.loose_rhist;
+                rows.body.hist = a.loose_hist; rows.body.rhist = a.loose_rhist;
                 const Index kb = Index(lb - loose_.owner.begin()), ke = Index(le - loose_.owner.begin());
                 if (rec) rows.run<true>(kb, ke);
                 else rows.run<false>(kb, ke);
             }
+        }
+        if (ledger) {
+            (*a.sums)[std::size_t(tid)] = led.sum;
+            return;
         }
         ws.ghosts[tid].swap(ghosts);
         ws.max_overlap[tid] = rows.maxov;
         ws.max_overlap_at[tid] = rows.maxat;
         ws.contacts[tid] = rows.ncont;
     });
-    prof_.pair_contacts += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
 }  // namespace hopper

@@ -19,6 +19,7 @@ Simulation::Simulation(Model model, Particles particles)
     p_.set_force_recording(model_.record_forces);
     setup_constants();
     refresh_forces();
+    mark_energy_ledger();  // from the start (HopperRun marks it again at the opening)
 }
 
 Simulation::~Simulation() = default;
@@ -36,6 +37,7 @@ double Simulation::default_skin(const Model& model, const Particles& p) {
 namespace {
 
 using WallFn = void (Simulation::*)(std::size_t, std::size_t, int);
+using LedgerFn = void (Simulation::*)();
 
 }  // namespace
 
@@ -92,6 +94,12 @@ void Simulation::setup_constants() {
     };
     ws.walls = walls[(parts_.tangential ? 16 : 0) + 4 * int(parts_.rolling) + (parts_.record_force ? 2 : 0) +
                      (parts_.clamp_normal ? 1 : 0)];
+    static constexpr LedgerFn ledgers[16] = {
+#define HOP_L(t, r) &S::ledger_contacts<t, r, 0>, &S::ledger_contacts<t, r, 1>
+        HOP_L(0, R0), HOP_L(0, R1), HOP_L(0, R2), HOP_L(0, R3), HOP_L(1, R0), HOP_L(1, R1), HOP_L(1, R2), HOP_L(1, R3),
+#undef HOP_L
+    };
+    ws.ledger = ledgers[(parts_.tangential ? 8 : 0) + 2 * int(parts_.rolling) + (parts_.clamp_normal ? 1 : 0)];
     reset_energy_guard();  // a live change of the contact law changes the elastic energy
 }
 

@@ -20,7 +20,9 @@ StepStatus Simulation::step() {
     drift();
     if (need_rebuild_) list_rebuild();
     else if (skin_used_) lists_update();
+    if (ledger_.on) keep_springs();
     force_pass(&Simulation::gravity_and_kick);
+    if (ledger_.on) (this->*ws_->ledger)();  // the energy ledger (ledger.cpp)
     check_guards();
     return report_.status;
 }

@@ -15,6 +15,7 @@ void Simulation::wall_contacts(std::size_t b, std::size_t e, int tid) {
     std::size_t ncont = 0;
     const double dt = model_.dt;
     const Index* WOFF = wlist_.offset.data();
+    const bool ledger = ledger_.on;
     for (std::size_t i = b; i < e; ++i) {
         if (WOFF[i] == WOFF[i + 1]) continue;  // most particles are nowhere near a wall
         const double ri = p_.radius[i];
@@ -54,6 +55,7 @@ void Simulation::wall_contacts(std::size_t b, std::size_t e, int tid) {
             if constexpr (Tang) hist = &wlist_.hist[k];
             Vec3* rhist = &rdummy;
             if constexpr (Roll == RollingModel::epsd) rhist = &wlist_.rhist[k];
+            if (ledger) ws_->wall_touched[k] = 1;  // the energy ledger's pass looks at it after the kick
             const auto c = hertz_mindlin<Tang, Roll, Clamp>(pw_[p_.material[i]], geo, ri, p_.mass[i], p_.v[i], p_.w[i],
                                                             Vec3::Zero(), ri, 0.0, p_.inertia[i], 0.0, hist, rhist, dt);
             p_.f[i] += c.force;

@@ -68,12 +68,43 @@ struct ReferenceGrid {
     }
 };
 
+/// The energy ledger's pass over the pairs (Simulation::ledger_pairs, pair_stage.cpp): the
+/// full-step velocities (the work), the half-step ones (the overlap at the step's start), the
+/// parts of the law, and the sum of one thread's rows.
+struct PairLedgerInputs {
+    const double* vf = nullptr;
+    const double* wf = nullptr;
+    const double* vh = nullptr;
+    bool tang = false;
+    RollingModel roll = RollingModel::none;
+    ContactDissipation sum;
+};
+
+/// What one pass over the rows reads and writes (Simulation::pair_pass): the pair_contacts
+/// stage's (the live springs and velocities, forces scattered) or the energy ledger's (kept
+/// springs, half-step velocities, the dissipation summed per thread into sums).
+struct Simulation::PairPassArgs {
+    /// The springs (those of the parts the law uses: null otherwise) and velocities of a pass.
+    PairPassArgs(const LawParts& parts, std::vector<Vec3>& h, std::vector<Vec3>& rh, std::vector<Vec3>& lh,
+                 std::vector<Vec3>& lrh, const std::vector<Vec3>& vel, const std::vector<Vec3>& spin);
+    double* hist = nullptr;
+    double* rhist = nullptr;
+    double* loose_hist = nullptr;
+    double* loose_rhist = nullptr;
+    const double* v = nullptr;
+    const double* w = nullptr;
+    const PairLedgerInputs* ledger = nullptr;  ///< the ledger's pass; null in the stage
+    std::vector<ContactDissipation>* sums = nullptr;
+};
+
 struct Simulation::Workspace {
     // Chosen by setup_constants() for the parts the scene uses.
     simd::PairBatchFn kernel = nullptr;            ///< the contact kernel (Tang, Roll, Clamp)
     const simd::Stages* stages = nullptr;          ///< AVX-512 stages or scalar twins (Model::vector_pack)
     simd::PairPackFn pack = nullptr;               ///< stages->pack; pack_scalar with a periodic axis
     void (Simulation::*walls)(std::size_t, std::size_t, int) = nullptr;  ///< wall_contacts<...>
+    /// The energy ledger's pass (Model::energy_ledger): ledger_contacts<...>.
+    void (Simulation::*ledger)() = nullptr;
 
     // Per thread of the force pass.
     using Ghost = ContactGhost;
@@ -83,6 +114,12 @@ struct Simulation::Workspace {
     std::vector<Index> max_overlap_at;
     std::vector<std::size_t> contacts;
     std::vector<char> nonfinite;
+    // The energy ledger (Model::energy_ledger; empty without it): the springs before the force
+    // pass, the wall-list entries the pass evaluated, each thread's dissipation of the step.
+    std::vector<Vec3> ledger_hist, ledger_rhist, ledger_loose_hist, ledger_loose_rhist, ledger_wall_hist, ledger_wall_rhist;
+    std::vector<Vec3> ledger_vh, ledger_wh;  ///< the half-step velocities, the closing kick undone
+    std::vector<char> wall_touched;
+    std::vector<ContactDissipation> dissipated;
     /// The drift's movers (particles past their share of the skin), per thread: their count
     /// and the first Model::local_update_max + 1 of them.
     std::vector<std::size_t> nmovers;
@@ -126,6 +163,18 @@ struct Simulation::Workspace {
 inline double* raw(std::vector<Vec3>& v) { return reinterpret_cast<double*>(v.data()); }
 inline const double* raw(const std::vector<Vec3>& v) { return reinterpret_cast<const double*>(v.data()); }
 static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 arrays are read as 3 doubles per entry");
+
+inline Simulation::PairPassArgs::PairPassArgs(const LawParts& parts, std::vector<Vec3>& h, std::vector<Vec3>& rh,
+                                              std::vector<Vec3>& lh, std::vector<Vec3>& lrh, const std::vector<Vec3>& vel,
+                                              const std::vector<Vec3>& spin) {
+    const bool epsd = parts.rolling == RollingModel::epsd;
+    hist = parts.tangential ? raw(h) : nullptr;
+    rhist = epsd ? raw(rh) : nullptr;
+    loose_hist = parts.tangential ? raw(lh) : nullptr;
+    loose_rhist = epsd ? raw(lrh) : nullptr;
+    v = raw(vel);
+    w = raw(spin);
+}
 
 template <class F>
 void Simulation::for_rows(std::size_t n, F&& fn) {
