@@ -739,6 +739,15 @@ void RunCommand::print_results(const Outcome& o, const nlohmann::ordered_json& j
                 std::fprintf(stderr, "  %s with d = %s (%.3g m): %.4f kg/s, %+.1f %%\n", b.name.c_str(), b.diameter_kind.c_str(), b.d,
                              b.rate, b.error_percent);
     }
+    if (j.contains("energy_balance")) {
+        const auto& b = j["energy_balance"];
+        std::fprintf(stderr, "energy balance from t = %.4f s: %.4g J then; dissipated %.4g J (normal %.3g, tangential %.3g, rolling "
+                     "%.3g), removed %.4g J, the springs' stiffness change %+.3g J; residual %+.3g J (%+.3g %% of the dissipated)\n",
+                     b["from_s"].get<double>(), b["total_at_mark_J"].get<double>(), b["dissipated_J"].get<double>(),
+                     b["dissipated_normal_J"].get<double>(), b["dissipated_tangential_J"].get<double>(),
+                     b["dissipated_rolling_J"].get<double>(), b["removed_J"].get<double>(), b["stiffness_change_J"].get<double>(),
+                     b["residual_J"].get<double>(), 100 * b["residual_of_dissipated"].get<double>());
+    }
     std::fprintf(stderr, "done: %.4f s simulated in %.2f s wall (%.1f ns per particle-step); wrote %s\n",
                  sim_.time(), o.wall, j["ns_per_particle_step"].get<double>(), (out_ / "summary.json").c_str());
 }

@@ -6,8 +6,13 @@
 
 #include "hopper/archive.h"
 #include "hopper/contact_law.h"
+#include "subprocess.h"
+
+#include <nlohmann/json.hpp>
 
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 
 using namespace hoptest;
 using hopper::Simulation;
@@ -158,4 +163,27 @@ TEST(EnergyLedger, ChangesNoBitAndSurvivesACheckpoint) {
     EXPECT_EQ(b.energy_ledger().dissipated.normal, c.energy_ledger().dissipated.normal);
     EXPECT_EQ(b.energy_ledger().total_at_mark, c.energy_ledger().total_at_mark);
     EXPECT_GT(b.energy_ledger().dissipated_total(), 0);
+}
+
+// End to end: a hopper run with the ledger reports the balance of its discharge in summary.json,
+// from the opening.
+TEST(EnergyLedger, HopperRunReportsTheBalanceOfItsDischarge) {
+    const auto out = std::filesystem::temp_directory_path() / "hopperdem_ledger_run";
+    std::filesystem::remove_all(out);
+    const std::string scene = std::string(HOPPER_SOURCE_DIR) + "/assets/scenes/ci-small.toml";
+    ASSERT_EQ(hoptest::run_hopperdem("run " + scene + " --out " + out.string() +
+                                     " --quiet --threads 1 --set simulation.energy_ledger=true --set discharge.stop_fraction=0.3"
+                                     " --set output.snapshots=false --set output.analyze=false"),
+              0);
+    std::ifstream in(out / "summary.json");
+    const nlohmann::json j = nlohmann::json::parse(in);
+    ASSERT_TRUE(j.contains("energy_balance"));
+    const auto& b = j["energy_balance"];
+    EXPECT_GT(b["from_s"].get<double>(), 0.1);  // the opening, after the fill (ci-small settles in about 0.28 s)
+    EXPECT_GT(b["dissipated_J"].get<double>(), 0);
+    EXPECT_GT(b["removed_J"].get<double>(), 0);
+    // ci-small to empty at the seed's dt: -7.3e-4 of the dissipated (docs/accuracy.md); 5e-3 bounds it.
+    EXPECT_LT(std::abs(b["residual_of_dissipated"].get<double>()), 5e-3);
+    std::printf("[measured] ci-small, 30 %% out: dissipated %.4g J, removed %.4g J, residual %.3g of the dissipated\n",
+                b["dissipated_J"].get<double>(), b["removed_J"].get<double>(), b["residual_of_dissipated"].get<double>());
 }
