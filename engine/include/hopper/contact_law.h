@@ -239,58 +239,11 @@ struct ContactDissipation {
     /// with no work done (the incremental no-slip Mindlin spring is not conservative). > 0: the
     /// contact added energy.
     double stiffness = 0;
+    ContactDissipation& operator+=(const ContactDissipation& d) {
+        normal += d.normal; tangential += d.tangential; rolling += d.rolling; stiffness += d.stiffness;
+        return *this;
+    }
 };
-
-/// The energy that the contact of hertz_mindlin() (same arguments, the springs before the step
-/// given by value: they are not changed) takes out of the particles and their contact springs
-/// in one step: the work that the law's forces and torques, evaluated as the step did (at the
-/// half-step velocities vrel, wi, wj of velocity Verlet), do on the particles over dt at the
-/// full-step velocities vf, wfi, wfj (centred in time: the force acts from one half step to the
-/// next), less the change of the energy stored in the contact's springs (1/2 k_t |s|^2 and,
-/// epsd, |M|^2 / (2 k_r) at this step's stiffness); the normal part counts the force beyond the
-/// Hertz one. The stored energy that the stiffness change from the overlap at the step's start
-/// (delta_old, <= 0 for a new contact) to this one makes is returned apart. A ledger that adds these against the change of the particles' energy measures
-/// the integrator's energy error (docs/accuracy.md).
-template <bool Tangential, RollingModel Rolling, bool ClampNormal>
-inline ContactDissipation contact_dissipation(const PairConstants& pc, const ContactGeometry& g, double r_eff, double m_eff,
-                                              const Vec3& vrel, const Vec3& wi, const Vec3& wj, double ri, double rj,
-                                              double Ii, double Ij, Vec3 xi, Vec3 rh, double dt, const Vec3& vf,
-                                              const Vec3& wfi, const Vec3& wfj, double delta_old) {
-    ContactDissipation d;
-    const Vec3 xi_old = xi, rh_old = rh;
-    const ContactResult c =
-        hertz_mindlin<Tangential, Rolling, ClampNormal>(pc, g, r_eff, m_eff, vrel, wi, wj, ri, rj, Ii, Ij, &xi, &rh, dt);
-    const double sqrt_rd = std::sqrt(r_eff * g.delta);
-    const double fn_el = (4.0 / 3.0) * pc.y_star * sqrt_rd * g.delta;
-    // The normal force beyond Hertz's does -(F_n - F_el) vn dt on the pair.
-    d.normal = (c.fn - fn_el) * vf.dot(g.n) * dt;
-    Vec3 tq_i = Vec3::Zero(), tq_j = Vec3::Zero();
-    if constexpr (Tangential) {
-        const Vec3 ft = c.force + c.fn * g.n;
-        // The tangential force and its torques do ft.vc dt on the pair (vc: the contact points'
-        // relative velocity; ft is normal to n).
-        const Vec3 vc = vf + (g.li * wfi + g.lj * wfj).cross(g.n);
-        const double st = 8.0 * pc.g_star * sqrt_rd;
-        const double st_old = delta_old > 0 ? 8.0 * pc.g_star * std::sqrt(r_eff * delta_old) : st;
-        d.tangential = -ft.dot(vc) * dt - 0.5 * st * (xi.squaredNorm() - xi_old.squaredNorm());
-        d.stiffness += 0.5 * (st - st_old) * xi_old.squaredNorm();
-        const Vec3 nxft = g.n.cross(ft);
-        tq_i = g.li * nxft;
-        tq_j = g.lj * nxft;
-    }
-    if constexpr (Rolling != RollingModel::none) {
-        const Vec3 mi = c.torque_i - tq_i, mj = c.torque_j - tq_j;
-        d.rolling = -(mi.dot(wfi) + mj.dot(wfj)) * dt;
-        if constexpr (Rolling == RollingModel::epsd) {
-            const double kr = 8.0 * pc.g_star * sqrt_rd * r_eff * r_eff;
-            d.rolling -= 0.5 * (rh.squaredNorm() - rh_old.squaredNorm()) / kr;
-            // The spring holds its torque: |M|^2 / (2 k_r) changes with k_r.
-            const double kr_old = delta_old > 0 ? 8.0 * pc.g_star * std::sqrt(r_eff * delta_old) * r_eff * r_eff : kr;
-            d.stiffness += 0.5 * rh_old.squaredNorm() * (1.0 / kr - 1.0 / kr_old);
-        }
-    }
-    return d;
-}
 
 /// Hertz contact duration of a head-on elastic impact at approach speed v (unit: s).
 inline double hertz_contact_time(double y_star, double r_eff, double m_eff, double v) {

@@ -89,7 +89,7 @@ struct Energies {
 };
 
 /// The energy ledger since its last mark (Model::energy_ledger; Simulation::mark_energy_ledger):
-/// the total energy then, what the contacts have dissipated since (contact_dissipation(), each
+/// the total energy then, what the contacts have dissipated since (contact_work in sim/ledger.h, each
 /// step's pair and wall contacts), and the kinetic plus potential energy of the particles removed
 /// since. Particles placed by editing the state are not in it (mark after a fill). (unit: J)
 struct EnergyLedger {

@@ -1,14 +1,14 @@
 // The energy ledger (Model::energy_ledger, simulation.h: EnergyLedger). Before the force pass the
-// step keeps the contact springs; after its closing kick, a pass over the contacts evaluates the
-// scalar law of contact_law.h again as the step did (the half-step velocities, recovered from the
-// full-step ones and the step's forces, and the kept springs) and takes each contact's
-// dissipation (contact_dissipation: the work at the full-step velocities, centred in time). Each
+// step keeps the contact springs; after its closing kick, the contacts' law is evaluated again as
+// the step did (the kept springs, the half-step velocities recovered from the full-step ones and
+// the step's forces): the pairs through the contact kernel (pair_stage.cpp, ledger_pairs), the
+// walls through the scalar law; each contact's dissipation is contact_work (sim/ledger.h). Each
 // thread sums its rows; the sums are added in thread order (the same bits for a thread count).
 // A scene without the ledger runs none of this and keeps none of its arrays.
 #include "hopper/simulation.h"
 
+#include "sim/ledger.h"
 #include "sim/workspace.h"
-
 
 namespace hopper {
 
@@ -48,9 +48,6 @@ void Simulation::ledger_contacts() {
     });
     // The pairs: the contact kernel again, on the kept springs and the half-step velocities.
     ledger_pairs();
-    auto add = [](ContactDissipation& to, const ContactDissipation& d) {
-        to.normal += d.normal; to.tangential += d.tangential; to.rolling += d.rolling; to.stiffness += d.stiffness;
-    };
     // The walls (the entries the wall stage evaluated): the scalar law.
     for_rows(N, [&](std::size_t b, std::size_t e, int tid) {
         ContactDissipation acc;
@@ -65,17 +62,26 @@ void Simulation::ledger_contacts() {
                 g.delta = ri - dist;
                 g.li = ri - 0.5 * g.delta;
                 g.lj = 0;
+                Vec3 s = ws.ledger_wall_hist.empty() ? Vec3::Zero() : ws.ledger_wall_hist[k];
+                Vec3 m = ws.ledger_wall_rhist.empty() ? Vec3::Zero() : ws.ledger_wall_rhist[k];
+                ContactStep c;
+                c.s2_old = s.squaredNorm();
+                c.m2_old = m.squaredNorm();
+                const PairConstants& pc = pw_[p_.material[i]];
+                const ContactResult r = hertz_mindlin<Tang, Roll, Clamp>(pc, g, ri, p_.mass[i], ws.ledger_vh[i], ws.ledger_wh[i],
+                                                                         Vec3::Zero(), ri, 0.0, p_.inertia[i], 0.0, &s, &m, dt);
+                c.n = g.n; c.delta = g.delta; c.r_eff = ri; c.li = g.li; c.lj = 0;
                 // The overlap at the step's start: the drift undone.
-                const double delta_old = ri - std::sqrt(wall.closest(p_.x[i] - dt * ws.ledger_vh[i], wlist_.elem[k]).dist2);
-                add(acc, contact_dissipation<Tang, Roll, Clamp>(
-                             pw_[p_.material[i]], g, ri, p_.mass[i], ws.ledger_vh[i], ws.ledger_wh[i], Vec3::Zero(), ri, 0.0,
-                             p_.inertia[i], 0.0, ws.ledger_wall_hist.empty() ? Vec3::Zero() : ws.ledger_wall_hist[k],
-                             ws.ledger_wall_rhist.empty() ? Vec3::Zero() : ws.ledger_wall_rhist[k], dt, p_.v[i], p_.w[i],
-                             Vec3::Zero(), delta_old));
+                c.delta_old = ri - std::sqrt(wall.closest(p_.x[i] - dt * ws.ledger_vh[i], wlist_.elem[k]).dist2);
+                c.y_star = pc.y_star; c.g_star = pc.g_star;
+                c.force = r.force; c.torque_i = r.torque_i; c.torque_j = r.torque_j;
+                c.s2_new = s.squaredNorm();
+                c.m2_new = m.squaredNorm();
+                acc += contact_work(c, Tang, Roll, p_.v[i], p_.w[i], Vec3::Zero(), dt);
             }
-        add(ws.dissipated[std::size_t(tid)], acc);
+        ws.dissipated[std::size_t(tid)] += acc;
     });
-    for (const ContactDissipation& d : ws.dissipated) add(ledger_.dissipated, d);
+    for (const ContactDissipation& d : ws.dissipated) ledger_.dissipated += d;
 }
 
 #define HOP_L(t, r, c) template void Simulation::ledger_contacts<t, RollingModel::r, c>();

@@ -6,6 +6,7 @@
 // same bits either way.
 #include "hopper/simulation.h"
 
+#include "sim/ledger.h"
 #include "sim/workspace.h"
 
 #include <algorithm>
@@ -55,42 +56,27 @@ struct PairRows {
         Ledger& L = *ledger;
         for (int l = 0; l < B.n; ++l) {
             const std::size_t i = B.i[l], j = B.j[l];
-            const double dist = std::sqrt(B.d2[l]);
-            const Vec3 d(B.dx[l], B.dy[l], B.dz[l]), n = d / dist;
-            const double ri = B.ri[l], rj = B.rj[l], rs = ri + rj, delta = B.delta[l], reff = ri * rj / rs;
-            const Vec3 f(B.fx[l], B.fy[l], B.fz[l]);
-            const double fn = -f.dot(n);
-            const double sqrt_rd = std::sqrt(reff * delta);
-            const double fn_el = (4.0 / 3.0) * B.ys[l] * sqrt_rd * delta;
-            const Vec3 vf = Vec3(L.vf + 3 * i) - Vec3(L.vf + 3 * j), wfi(L.wf + 3 * i), wfj(L.wf + 3 * j);
+            const Vec3 d(B.dx[l], B.dy[l], B.dz[l]);
+            const double ri = B.ri[l], rj = B.rj[l], rs = ri + rj;
+            ContactStep c;
+            c.n = d / std::sqrt(B.d2[l]);
+            c.delta = B.delta[l];
             // The overlap at the step's start: the drift undone.
-            const double delta_old = rs - (d - dt * (Vec3(L.vh + 3 * j) - Vec3(L.vh + 3 * i))).norm();
-            L.sum.normal += (fn - fn_el) * vf.dot(n) * dt;
-            Vec3 tqi = Vec3::Zero(), tqj = Vec3::Zero();
-            if (L.tang) {
-                const Vec3 ft = f + fn * n;
-                const double li = ri - 0.5 * delta, lj = rj - 0.5 * delta;
-                const Vec3 vc = vf + (li * wfi + lj * wfj).cross(n);
-                const double st = 8.0 * B.gs[l] * sqrt_rd;
-                const double st_old = delta_old > 0 ? 8.0 * B.gs[l] * std::sqrt(reff * delta_old) : st;
-                const double snew2 = B.hx[l] * B.hx[l] + B.hy[l] * B.hy[l] + B.hz[l] * B.hz[l];
-                L.sum.tangential += -ft.dot(vc) * dt - 0.5 * st * (snew2 - s2[l]);
-                L.sum.stiffness += 0.5 * (st - st_old) * s2[l];
-                const Vec3 q = n.cross(ft);
-                tqi = li * q;
-                tqj = lj * q;
-            }
-            if (L.roll != RollingModel::none) {
-                const Vec3 mi = Vec3(B.tix[l], B.tiy[l], B.tiz[l]) - tqi, mj = Vec3(B.tjx[l], B.tjy[l], B.tjz[l]) - tqj;
-                L.sum.rolling += -(mi.dot(wfi) + mj.dot(wfj)) * dt;
-                if (L.roll == RollingModel::epsd) {
-                    const double kr = 8.0 * B.gs[l] * sqrt_rd * reff * reff;
-                    const double kr_old = delta_old > 0 ? 8.0 * B.gs[l] * std::sqrt(reff * delta_old) * reff * reff : kr;
-                    const double mnew2 = B.rhx[l] * B.rhx[l] + B.rhy[l] * B.rhy[l] + B.rhz[l] * B.rhz[l];
-                    L.sum.rolling -= 0.5 * (mnew2 - m2[l]) / kr;
-                    L.sum.stiffness += 0.5 * m2[l] * (1.0 / kr - 1.0 / kr_old);
-                }
-            }
+            c.delta_old = rs - (d - dt * (Vec3(L.vh + 3 * j) - Vec3(L.vh + 3 * i))).norm();
+            c.r_eff = ri * rj / rs;
+            c.li = ri - 0.5 * c.delta;
+            c.lj = rj - 0.5 * c.delta;
+            c.y_star = B.ys[l];
+            c.g_star = B.gs[l];
+            c.force = Vec3(B.fx[l], B.fy[l], B.fz[l]);
+            c.torque_i = Vec3(B.tix[l], B.tiy[l], B.tiz[l]);
+            c.torque_j = Vec3(B.tjx[l], B.tjy[l], B.tjz[l]);
+            c.s2_old = s2[l];
+            c.m2_old = m2[l];
+            if (L.tang) c.s2_new = B.hx[l] * B.hx[l] + B.hy[l] * B.hy[l] + B.hz[l] * B.hz[l];
+            if (L.roll == RollingModel::epsd) c.m2_new = B.rhx[l] * B.rhx[l] + B.rhy[l] * B.rhy[l] + B.rhz[l] * B.rhz[l];
+            L.sum += contact_work(c, L.tang, L.roll, Vec3(L.vf + 3 * i) - Vec3(L.vf + 3 * j), Vec3(L.wf + 3 * i),
+                                  Vec3(L.wf + 3 * j), dt);
         }
     }
 
