@@ -388,12 +388,16 @@ void Simulation::lists_changed() {
     auto& owner = ws_->pair_owner;
     if (pairs_.offset.size() == N + 1) {
         owner.resize(pairs_.j.size());
+        ws_->pair_seen.resize(pairs_.j.size() + 8);
         for_rows(N, [&](std::size_t b, std::size_t e, int) {
             for (std::size_t i = b; i < e; ++i)
                 std::fill(owner.begin() + pairs_.offset[i], owner.begin() + pairs_.offset[i + 1], Index(i));
+            // Every pair's springs may be non-zero (moved, carried over or loaded).
+            std::fill(ws_->pair_seen.begin() + pairs_.offset[b], ws_->pair_seen.begin() + pairs_.offset[e], std::uint8_t(1));
         });
     } else {
         owner.clear();
+        ws_->pair_seen.clear();
     }
 }
 

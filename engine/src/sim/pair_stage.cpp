@@ -198,6 +198,9 @@ void Simulation::pair_pass(const PairPassArgs& a) {
         rows.src.x = raw(p_.x); rows.src.r = p_.radius.data();
         rows.src.owner = ws.pair_owner.data(); rows.src.j = pairs_.j.data(); rows.src.hist = a.hist;
         rows.src.rhist = a.rhist;
+        // The flags of the springs known to be zero (not for the ledger's pass: its springs are
+        // copies, and the flags are the step's).
+        if (!ledger && ws.pair_seen.size() == pairs_.j.size() + 8) rows.src.seen = ws.pair_seen.data();
         if (!pairs_.image.empty()) {
             rows.src.image = pairs_.image.data();
             rows.src.L[0] = L.x(); rows.src.L[1] = L.y(); rows.src.L[2] = L.z();
@@ -214,6 +217,7 @@ void Simulation::pair_pass(const PairPassArgs& a) {
                 rows.hist = a.loose_hist; rows.rhist = a.loose_rhist;
                 rows.src.owner = loose_.owner.data(); rows.src.j = loose_.j.data(); rows.src.hist = a.loose_hist;
                 rows.src.rhist = a.loose_rhist;
+                rows.src.seen = nullptr;
                 rows.body.hist = a.loose_hist; rows.body.rhist = a.loose_rhist;
                 const Index kb = Index(lb - loose_.owner.begin()), ke = Index(le - loose_.owner.begin());
                 if (rec) rows.run<true>(kb, ke);

@@ -130,6 +130,11 @@ struct Simulation::Workspace {
     bool forces_zeroed = false;
 
     std::vector<Index> pair_owner;   ///< row of each listed pair (the pack walks the list flat)
+    /// Per listed pair, 0 where its springs are known to be zero (it was apart at the last pass
+    /// and the pack zeroed them), 1 where they may not be; all 1 when the lists change
+    /// (lists_changed), eight bytes of padding. The pack then reads the springs of an apart
+    /// pair only where it touched at the last pass.
+    std::vector<std::uint8_t> pair_seen;
     std::vector<std::size_t> split;  ///< row blocks of the force passes, one per thread (lists_changed)
     // Scratch arrays of the permutation (one per element type, kept between builds).
     std::vector<Vec3> perm_v;
@@ -147,7 +152,7 @@ struct Simulation::Workspace {
         nonfinite.assign(nbuf, 0);
     }
     std::size_t bytes() const {
-        std::size_t b = pair_owner.capacity() * sizeof(Index) + perm_v.capacity() * sizeof(Vec3) +
+        std::size_t b = pair_owner.capacity() * sizeof(Index) + pair_seen.capacity() + perm_v.capacity() * sizeof(Vec3) +
                         perm_d.capacity() * sizeof(double) + perm_u16.capacity() * sizeof(std::uint16_t) +
                         perm_u32.capacity() * sizeof(std::uint32_t) + batch.size() * sizeof(simd::PairBatch);
         for (const auto& v : ghosts) b += v.capacity() * sizeof(Ghost);

@@ -13,6 +13,7 @@
 #include "hopper/neighbor.h"
 
 #include <algorithm>
+#include <array>
 
 #ifdef HOPPER_SIMD_AVX512
 #include "simd/avx512.h"
@@ -39,6 +40,9 @@ std::uint32_t pack_scalar(PairBatch& b, const PairSource& s, std::uint32_t k, st
         const double rs = ri + rj;
         if (!(d2 < rs * rs)) {
             // The springs of the listed pairs that do not touch start from zero when they next do.
+            const bool maybe = !s.seen || s.seen[k];
+            if (s.seen) s.seen[k] = 0;
+            if (!maybe) continue;
             if (s.hist) {
                 double* h = s.hist + 3 * std::size_t(k);
                 h[0] = 0.0; h[1] = 0.0; h[2] = 0.0;
@@ -49,6 +53,7 @@ std::uint32_t pack_scalar(PairBatch& b, const PairSource& s, std::uint32_t k, st
             }
             continue;
         }
+        if (s.seen) s.seen[k] = 1;
         b.i[n] = i; b.j[n] = j; b.k[n] = k;
         b.dx[n] = dx; b.dy[n] = dy; b.dz[n] = dz; b.d2[n] = d2; b.ri[n] = ri; b.rj[n] = rj;
         ++n;
@@ -101,6 +106,15 @@ double store_scalar(const PairBatch& b, double* hist, double* rhist, double maxo
 
 #ifdef HOPPER_SIMD_AVX512
 
+// Byte q of entry m is bit q of m: the pack's eight touch bits as eight flags.
+static constexpr auto kBytesOfBits = [] {
+    std::array<std::uint64_t, 256> t{};
+    for (unsigned m = 0; m < 256; ++m)
+        for (unsigned q = 0; q < 8; ++q)
+            if (m >> q & 1u) t[m] |= std::uint64_t(1) << (8 * q);
+    return t;
+}();
+
 // Zeroes the rows of three doubles of the pairs k + q for the set bits q of mask; most are zero
 // already (the pair has been apart for a while): a load and no store then (no cache line
 // dirtied for nothing).
@@ -145,8 +159,24 @@ std::uint32_t pack_avx512(PairBatch& b, const PairSource& s, std::uint32_t k, st
         const __m512d d2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
         const __m512d rs = _mm512_add_pd(ri, rj);
         const __mmask8 touch = _mm512_mask_cmp_pd_mask(valid, d2, _mm512_mul_pd(rs, rs), _CMP_LT_OQ);
-        // The springs of the listed pairs that do not touch start from zero when they next do.
-        const unsigned apart = unsigned(valid) & ~unsigned(touch);
+        // The springs of the listed pairs that do not touch start from zero when they next do:
+        // looked at only where the flags say they may not be zero (most apart pairs have been
+        // apart for a while; reading their rows was a sixth of this stage's time).
+        unsigned apart = unsigned(valid) & ~unsigned(touch);
+        if (s.seen) {
+            std::uint8_t* f = s.seen + k;
+            if (cnt == 8) {
+                std::uint64_t was;
+                __builtin_memcpy(&was, f, 8);
+                apart &= unsigned((was * 0x0102040810204080ull) >> 56);  // byte q (0 or 1) to bit q
+                const std::uint64_t now = kBytesOfBits[unsigned(touch)];
+                __builtin_memcpy(f, &now, 8);
+            } else {
+                unsigned was = 0;
+                for (int q = 0; q < cnt; ++q) { was |= unsigned(f[q]) << q; f[q] = std::uint8_t((unsigned(touch) >> q) & 1u); }
+                apart &= was;
+            }
+        }
         if (s.hist) zero_rows(s.hist, k, apart);
         if (s.rhist) zero_rows(s.rhist, k, apart);
         if (touch) {

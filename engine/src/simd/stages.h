@@ -33,12 +33,16 @@ struct PairSource {
     const std::uint32_t* j = nullptr;      ///< partner of each pair
     double* hist = nullptr;
     double* rhist = nullptr;               ///< rolling spring torques (3 doubles per pair; RollingModel::epsd), else null
+    /// Per pair, 0 where its springs are known to be zero, else 1 (null: not known, every apart
+    /// pair's springs are zeroed); the pack keeps it: 1 for a touching pair, 0 once zeroed.
+    std::uint8_t* seen = nullptr;
     const std::uint8_t* image = nullptr;   ///< periodic image code of j (neighbor.h); null: none
     double L[3] = {0, 0, 0};               ///< periodic box lengths (with image)
 };
 
 /// Pack stage: examines the listed pairs [k, kend), appends the touching ones to the batch (i,
-/// j, k, d = x_j - x_i (+ image shift), d2, ri, rj), zeroes the springs (and rolling springs) of the others, and
+/// j, k, d = x_j - x_i (+ image shift), d2, ri, rj), zeroes the springs (and rolling springs) of the others
+/// (where src.seen says they may be non-zero; it is kept up to date), and
 /// stops when the batch has no room for eight more (a vector of candidates). Returns the first
 /// pair not examined.
 using PairPackFn = std::uint32_t (*)(PairBatch& b, const PairSource& src, std::uint32_t k, std::uint32_t kend);
