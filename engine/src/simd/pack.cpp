@@ -135,13 +135,20 @@ std::uint32_t pack_avx512(PairBatch& b, const PairSource& s, std::uint32_t k, st
     while (k < kend && n <= PairBatch::kLanes - 8) {
         const std::uint32_t left = kend - k;
         const int cnt = left >= 8 ? 8 : int(left);
-        // Indices of the eight lanes (lanes past the list's end read particle 0, masked off).
-        alignas(32) std::uint32_t ti[8], tj[8], tk[8];
-        for (int q = 0; q < 8; ++q) {
-            const bool in = q < cnt;
-            tj[q] = in ? s.j[k + q] : 0;
-            ti[q] = in ? s.owner[k + q] : 0;
-            tk[q] = k + std::uint32_t(q);
+        // Indices of the eight lanes, read from the list itself where it has eight more (a vector
+        // load of indices just stored one by one would wait for the stores: a sixth of this
+        // stage's time); past the list's end, lanes read particle 0, masked off.
+        const std::uint32_t* ti = s.owner + k;
+        const std::uint32_t* tj = s.j + k;
+        alignas(32) std::uint32_t pi[8], pj[8];
+        if (cnt < 8) {
+            for (int q = 0; q < 8; ++q) {
+                const bool in = q < cnt;
+                pj[q] = in ? s.j[k + q] : 0;
+                pi[q] = in ? s.owner[k + q] : 0;
+            }
+            ti = pi;
+            tj = pj;
         }
         const __mmask8 valid = __mmask8((1u << cnt) - 1);
         // Vectors built from scalar loads in registers (no store to memory and reload, which
@@ -183,10 +190,10 @@ std::uint32_t pack_avx512(PairBatch& b, const PairSource& s, std::uint32_t k, st
             // Compress in registers and store whole vectors: the lanes past the touching ones
             // are overwritten by the next group or lie past n (n + 8 <= kLanes here).
 #define HOPPER_PUT32(dst, src) \
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), _mm256_maskz_compress_epi32(touch, _mm256_load_si256(reinterpret_cast<const __m256i*>(src))))
-            HOPPER_PUT32(b.i + n, ti);
-            HOPPER_PUT32(b.j + n, tj);
-            HOPPER_PUT32(b.k + n, tk);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), _mm256_maskz_compress_epi32(touch, src))
+            HOPPER_PUT32(b.i + n, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(ti)));
+            HOPPER_PUT32(b.j + n, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(tj)));
+            HOPPER_PUT32(b.k + n, _mm256_add_epi32(_mm256_set1_epi32(int(k)), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7)));
 #undef HOPPER_PUT32
             _mm512_storeu_pd(b.dx + n, _mm512_maskz_compress_pd(touch, dx));
             _mm512_storeu_pd(b.dy + n, _mm512_maskz_compress_pd(touch, dy));
