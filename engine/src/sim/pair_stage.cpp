@@ -163,6 +163,19 @@ void Simulation::ledger_pairs() {
 void Simulation::pair_pass(const PairPassArgs& a) {
     const std::size_t N = p_.size();
     Workspace& ws = *ws_;
+    // The vector pack reads positions and radii as rows: the drift's, or filled here where
+    // the particles have changed since (a rebuild's reordering, a pass with no drift before).
+    const bool rows = ws.pack != &simd::pack_scalar;
+    double* xr = rows ? ws.xr_rows(N) : nullptr;
+    if (rows && !ws.xr_fresh) {
+        for_rows(N, [&](std::size_t b, std::size_t e, int) {
+            for (std::size_t i = b; i < e; ++i) {
+                double* q = xr + 4 * i;
+                q[0] = p_.x[i].x(); q[1] = p_.x[i].y(); q[2] = p_.x[i].z(); q[3] = p_.radius[i];
+            }
+        });
+        ws.xr_fresh = true;
+    }
     const int T = pool_->serial(N) ? 1 : pool_->size();
     const bool ledger = a.ledger != nullptr;
     if (!ledger) ws.begin_pass(T);
@@ -195,7 +208,7 @@ void Simulation::pair_pass(const PairPassArgs& a) {
                       p_.f.data(), p_.t.data(), rec ? p_.force_sum.data() : nullptr, a.hist, a.rhist, Index(b), Index(e), &ghosts};
         PairLedgerInputs led;
         if (ledger) { led = *a.ledger; rows.ledger = &led; }
-        rows.src.x = raw(p_.x); rows.src.r = p_.radius.data();
+        rows.src.x = raw(p_.x); rows.src.r = p_.radius.data(); rows.src.xr = xr;
         rows.src.owner = ws.pair_owner.data(); rows.src.j = pairs_.j.data(); rows.src.hist = a.hist;
         rows.src.rhist = a.rhist;
         // The flags of the springs known to be zero (not for the ledger's pass: its springs are

@@ -48,6 +48,9 @@ void Simulation::drift() {
     da.trigger = 0.25 * skin_ * skin_;  // (skin/2)^2
     da.half = 0.5 * model_.dt;
     da.dt = model_.dt;
+    // The pack's rows of positions and radii, written as the positions change.
+    const bool rows = ws_->pack != &simd::pack_scalar;
+    if (rows) { da.xr = ws_->xr_rows(N); da.r = p_.radius.data(); }
     const simd::DriftFn stage = ws_->stages->drift;
     // The movers are recorded where the lists may be updated for them alone (lists_update).
     const std::size_t cap = model_.local_update_max > 0 && share ? model_.local_update_max + 1 : 0;
@@ -64,6 +67,7 @@ void Simulation::drift() {
     });
     for (std::size_t n : ws_->nmovers) skin_used_ |= (n != 0);
     ws_->forces_zeroed = true;
+    ws_->xr_fresh = rows;
     time_ += model_.dt;
     ++steps_;
     open_due_gates();
@@ -94,6 +98,7 @@ void Simulation::force_pass(void (Simulation::*closing)(std::size_t, std::size_t
         took = {std::chrono::duration<double>(t1 - t0).count(), std::chrono::duration<double>(t2 - t1).count(),
                 std::chrono::duration<double>(t3 - t2).count()};
     });
+    ws_->xr_fresh = false;  // the next pass reads rows written after it
     prof_.ghost_merge += took[0];
     prof_.wall_contacts += took[1];
     prof_.gravity_kick += took[2];

@@ -129,6 +129,16 @@ struct Simulation::Workspace {
     /// The drift has zeroed the forces and torques for the force pass (no pass of its own).
     bool forces_zeroed = false;
 
+    /// Positions and radii as rows (x, y, z, r) for the AVX-512 pack (simd::PairSource::xr),
+    /// written by the drift for the step's force pass (xr_fresh); a force pass after anything
+    /// else fills them first (refresh_xr). 32-byte rows from xr_rows().
+    std::vector<double> xr;
+    bool xr_fresh = false;
+    double* xr_rows(std::size_t n) {
+        if (xr.size() < 4 * n + 4) xr.resize(4 * n + 4);
+        auto p = reinterpret_cast<std::uintptr_t>(xr.data());
+        return reinterpret_cast<double*>((p + 31) & ~std::uintptr_t(31));
+    }
     std::vector<Index> pair_owner;   ///< row of each listed pair (the pack walks the list flat)
     /// Per listed pair, 0 where its springs are known to be zero (it was apart at the last pass
     /// and the pack zeroed them), 1 where they may not be; all 1 when the lists change
@@ -152,7 +162,7 @@ struct Simulation::Workspace {
         nonfinite.assign(nbuf, 0);
     }
     std::size_t bytes() const {
-        std::size_t b = pair_owner.capacity() * sizeof(Index) + pair_seen.capacity() + perm_v.capacity() * sizeof(Vec3) +
+        std::size_t b = pair_owner.capacity() * sizeof(Index) + pair_seen.capacity() + xr.capacity() * sizeof(double) + perm_v.capacity() * sizeof(Vec3) +
                         perm_d.capacity() * sizeof(double) + perm_u16.capacity() * sizeof(std::uint16_t) +
                         perm_u32.capacity() * sizeof(std::uint32_t) + batch.size() * sizeof(simd::PairBatch);
         for (const auto& v : ghosts) b += v.capacity() * sizeof(Ghost);

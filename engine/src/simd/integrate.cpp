@@ -27,6 +27,10 @@ std::size_t drift_scalar(const DriftArgs& a, std::size_t b, std::size_t e) {
             x[c] = x[c] + a.dt * v[c];
             dd[c] = x[c] - x0[c];
         }
+        if (a.xr) {
+            double* q = a.xr + 4 * i;
+            q[0] = x[0]; q[1] = x[1]; q[2] = x[2]; q[3] = a.r[i];
+        }
         // Each particle against its own share of the skin (the adaptive skin) or skin/2.
         const double s2 = a.share ? a.share[i] * a.share[i] : a.trigger;
         if ((dd[0] * dd[0] + dd[1] * dd[1]) + dd[2] * dd[2] > s2) {
@@ -64,6 +68,28 @@ static inline void spread3(__m512d a, __m512d& e0, __m512d& e1, __m512d& e2) {
     e2 = _mm512_permutexvar_pd(_mm512_setr_epi64(5, 5, 6, 6, 6, 7, 7, 7), a);
 }
 
+// The rows (x, y, z, r) of eight particles from their positions (three vectors of xyz triples)
+// and radii, written to rows (32-byte aligned, 4 doubles each).
+HOPPER_AVX512_TARGET
+static inline void rows4(__m512d x0, __m512d x1, __m512d x2, __m512d R, double* rows) {
+    __m512d X, Y, Z;
+    deinterleave3(x0, x1, x2, X, Y, Z);
+    // t0: x0 y0 x2 y2 | x4 y4 x6 y6, t1: x1 y1 x3 y3 | ..., t2, t3: z and r the same way.
+    const __m512d t0 = _mm512_unpacklo_pd(X, Y), t1 = _mm512_unpackhi_pd(X, Y);
+    const __m512d t2 = _mm512_unpacklo_pd(Z, R), t3 = _mm512_unpackhi_pd(Z, R);
+    const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11), hi = _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15);
+    const __m512d r02 = _mm512_permutex2var_pd(t0, lo, t2), r46 = _mm512_permutex2var_pd(t0, hi, t2);
+    const __m512d r13 = _mm512_permutex2var_pd(t1, lo, t3), r57 = _mm512_permutex2var_pd(t1, hi, t3);
+    _mm256_store_pd(rows + 0, _mm512_castpd512_pd256(r02));
+    _mm256_store_pd(rows + 4, _mm512_castpd512_pd256(r13));
+    _mm256_store_pd(rows + 8, _mm512_extractf64x4_pd(r02, 1));
+    _mm256_store_pd(rows + 12, _mm512_extractf64x4_pd(r13, 1));
+    _mm256_store_pd(rows + 16, _mm512_castpd512_pd256(r46));
+    _mm256_store_pd(rows + 20, _mm512_castpd512_pd256(r57));
+    _mm256_store_pd(rows + 24, _mm512_extractf64x4_pd(r46, 1));
+    _mm256_store_pd(rows + 28, _mm512_extractf64x4_pd(r57, 1));
+}
+
 HOPPER_AVX512_TARGET
 std::size_t drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e) {
     const __m512d h = _mm512_set1_pd(a.half), dt = _mm512_set1_pd(a.dt), zero = _mm512_setzero_pd();
@@ -88,6 +114,7 @@ std::size_t drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e) {
         const __m512d x1 = _mm512_add_pd(_mm512_loadu_pd(a.x + o + 8), _mm512_mul_pd(dt, v1));
         const __m512d x2 = _mm512_add_pd(_mm512_loadu_pd(a.x + o + 16), _mm512_mul_pd(dt, v2));
         _mm512_storeu_pd(a.x + o, x0); _mm512_storeu_pd(a.x + o + 8, x1); _mm512_storeu_pd(a.x + o + 16, x2);
+        if (a.xr) rows4(x0, x1, x2, _mm512_loadu_pd(a.r + i), a.xr + 4 * i);
         // The squared displacement since the build, (dx dx + dy dy) + dz dz per particle.
         const __m512d d0 = _mm512_sub_pd(x0, _mm512_loadu_pd(a.x0 + o));
         const __m512d d1 = _mm512_sub_pd(x1, _mm512_loadu_pd(a.x0 + o + 8));

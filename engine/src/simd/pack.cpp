@@ -129,6 +129,31 @@ static inline void zero_rows(double* rows, std::uint32_t k, unsigned mask) {
     }
 }
 
+// Eight rows of four doubles, turned into one vector per component (W: the fourth).
+HOPPER_AVX512_TARGET
+static inline void lanes_of_rows(const __m256d (&r)[8], __m512d& X, __m512d& Y, __m512d& Z, __m512d& W) {
+    const __m512d a0 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[0]), r[4], 1);
+    const __m512d a1 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[1]), r[5], 1);
+    const __m512d a2 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[2]), r[6], 1);
+    const __m512d a3 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[3]), r[7], 1);
+    // t0: x0 x1 z0 z1 | x4 x5 z4 z5, t1: y0 y1 w0 w1 | y4 y5 w4 w5, t2, t3 the same for 2, 3, 6, 7.
+    const __m512d t0 = _mm512_unpacklo_pd(a0, a1), t1 = _mm512_unpackhi_pd(a0, a1);
+    const __m512d t2 = _mm512_unpacklo_pd(a2, a3), t3 = _mm512_unpackhi_pd(a2, a3);
+    const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13), hi = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+    X = _mm512_permutex2var_pd(t0, lo, t2);
+    Z = _mm512_permutex2var_pd(t0, hi, t2);
+    Y = _mm512_permutex2var_pd(t1, lo, t3);
+    W = _mm512_permutex2var_pd(t1, hi, t3);
+}
+
+// Rows (x, y, z, r) of eight particles (32-byte aligned), one vector per component.
+HOPPER_AVX512_TARGET
+static inline void rows4(const double* base, const std::uint32_t* idx, __m512d& X, __m512d& Y, __m512d& Z, __m512d& R) {
+    __m256d r[8];
+    for (int q = 0; q < 8; ++q) r[q] = _mm256_load_pd(base + 4 * std::size_t(idx[q]));
+    lanes_of_rows(r, X, Y, Z, R);
+}
+
 HOPPER_AVX512_TARGET
 std::uint32_t pack_avx512(PairBatch& b, const PairSource& s, std::uint32_t k, std::uint32_t kend) {
     int n = b.n;
@@ -151,17 +176,12 @@ std::uint32_t pack_avx512(PairBatch& b, const PairSource& s, std::uint32_t k, st
             tj = pj;
         }
         const __mmask8 valid = __mmask8((1u << cnt) - 1);
-        // Vectors built from scalar loads in registers (no store to memory and reload, which
-        // stalls on store forwarding).
-        const double* xj[8];
-        const double* xi[8];
-        for (int q = 0; q < 8; ++q) { xj[q] = s.x + 3 * std::size_t(tj[q]); xi[q] = s.x + 3 * std::size_t(ti[q]); }
-#define HOPPER_LANES(P, o) _mm512_setr_pd(P[0][o], P[1][o], P[2][o], P[3][o], P[4][o], P[5][o], P[6][o], P[7][o])
-        const __m512d dx = _mm512_sub_pd(HOPPER_LANES(xj, 0), HOPPER_LANES(xi, 0));
-        const __m512d dy = _mm512_sub_pd(HOPPER_LANES(xj, 1), HOPPER_LANES(xi, 1));
-        const __m512d dz = _mm512_sub_pd(HOPPER_LANES(xj, 2), HOPPER_LANES(xi, 2));
-#undef HOPPER_LANES
-        const __m512d rj = lanes(s.r, tj), ri = lanes(s.r, ti);
+        // Each particle's position and radius with one load of its row (x, y, z, r), the rows of
+        // eight turned into one vector per component.
+        __m512d xi, yi, zi, ri, xj, yj, zj, rj;
+        rows4(s.xr, ti, xi, yi, zi, ri);
+        rows4(s.xr, tj, xj, yj, zj, rj);
+        const __m512d dx = _mm512_sub_pd(xj, xi), dy = _mm512_sub_pd(yj, yi), dz = _mm512_sub_pd(zj, zi);
         // (dx dx + dy dy) + dz dz, as the scalar loop.
         const __m512d d2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
         const __m512d rs = _mm512_add_pd(ri, rj);
@@ -216,17 +236,8 @@ HOPPER_AVX512_TARGET
 static inline void rows3(const double* base, const std::uint32_t* idx, __m512d& X, __m512d& Y, __m512d& Z) {
     __m256d r[8];
     for (int q = 0; q < 8; ++q) r[q] = _mm256_maskz_loadu_pd(0x7, base + 3 * std::size_t(idx[q]));
-    const __m512d a0 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[0]), r[4], 1);
-    const __m512d a1 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[1]), r[5], 1);
-    const __m512d a2 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[2]), r[6], 1);
-    const __m512d a3 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[3]), r[7], 1);
-    // t0: x0 x1 z0 z1 | x4 x5 z4 z5, t1: y0 y1 . . | y4 y5 . ., t2, t3 the same for 2, 3, 6, 7.
-    const __m512d t0 = _mm512_unpacklo_pd(a0, a1), t1 = _mm512_unpackhi_pd(a0, a1);
-    const __m512d t2 = _mm512_unpacklo_pd(a2, a3), t3 = _mm512_unpackhi_pd(a2, a3);
-    const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13), hi = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
-    X = _mm512_permutex2var_pd(t0, lo, t2);
-    Z = _mm512_permutex2var_pd(t0, hi, t2);
-    Y = _mm512_permutex2var_pd(t1, lo, t3);
+    __m512d unused;
+    lanes_of_rows(r, X, Y, Z, unused);
 }
 
 HOPPER_AVX512_TARGET

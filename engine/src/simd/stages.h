@@ -29,6 +29,9 @@ namespace hopper::simd {
 struct PairSource {
     const double* x = nullptr;
     const double* r = nullptr;
+    /// The same positions and radii as rows (x, y, z, r) of 32 bytes, 32-byte aligned: the
+    /// AVX-512 pack reads a particle with one load (the scalar twin reads x and r).
+    const double* xr = nullptr;
     const std::uint32_t* owner = nullptr;  ///< row (particle i) of each pair
     const std::uint32_t* j = nullptr;      ///< partner of each pair
     double* hist = nullptr;
@@ -69,7 +72,8 @@ using PairGatherFn = void (*)(PairBatch& b, const BodySource& src);
 /// where none does).
 using PairStoreFn = double (*)(const PairBatch& b, double* hist, double* rhist, double maxov, int& at);
 
-/// Drift of the particles [b, e): v += dt/2 f/m, w += dt/2 t/I, f = t = 0, x += dt v; returns
+/// Drift of the particles [b, e): v += dt/2 f/m, w += dt/2 t/I, f = t = 0, x += dt v (and,
+/// with xr, the rows x, y, z, r of the new positions and the radii r for the pack); returns
 /// how many have moved further from their position at the build than their share of the skin
 /// (share[i], or sqrt(trigger) with share null), and writes the first `cap` of them, in
 /// ascending order, to movers (null: none written). Vec3 arrays as 3 doubles per particle.
@@ -77,6 +81,8 @@ struct DriftArgs {
     double *x, *v, *w, *f, *t;
     const double *x0, *im, *ii, *share;
     double trigger, half, dt;
+    double* xr = nullptr;        ///< rows of 4 doubles (PairSource::xr), null: none
+    const double* r = nullptr;   ///< radii (with xr)
     std::uint32_t* movers = nullptr;
     std::size_t cap = 0;
 };
