@@ -108,20 +108,31 @@ struct PairRows {
         int at = -1;
         const double r = st.store(B, hist, rhist, maxov, at);
         if (at >= 0) { maxov = r; maxat = B.ri[at] < B.rj[at] ? B.i[at] : B.j[at]; }
+        // The scatter, its pointers held in registers (a store through F may alias any double,
+        // so members and the batch's address would be read again after each).
+        const simd::PairBatch& R = B;
+        double* __restrict f3 = reinterpret_cast<double*>(F);
+        double* __restrict t3 = reinterpret_cast<double*>(Tq);
+        double* __restrict fs = FS;
+        const Index blo = lo, bhi = hi;
         for (int l = 0; l < n; ++l) {
-            const Index i = B.i[l], j = B.j[l];
-            const Vec3 f(B.fx[l], B.fy[l], B.fz[l]);
-            const Vec3 tj(B.tjx[l], B.tjy[l], B.tjz[l]);
-            F[i] += f;
-            Tq[i] += Vec3(B.tix[l], B.tiy[l], B.tiz[l]);
+            const Index i = R.i[l], j = R.j[l];
+            const double fx = R.fx[l], fy = R.fy[l], fz = R.fz[l];
+            const double tjx = R.tjx[l], tjy = R.tjy[l], tjz = R.tjz[l];
+            double* fi = f3 + 3 * std::size_t(i);
+            double* ti = t3 + 3 * std::size_t(i);
+            fi[0] += fx; fi[1] += fy; fi[2] += fz;
+            ti[0] += R.tix[l]; ti[1] += R.tiy[l]; ti[2] += R.tiz[l];
             double fm = 0;
-            if constexpr (Rec) { fm = f.norm(); FS[i] += fm; }
-            if (j >= lo && j < hi) {
-                F[j] -= f;
-                Tq[j] += tj;
-                if constexpr (Rec) FS[j] += fm;
+            if constexpr (Rec) { fm = Vec3(fx, fy, fz).norm(); fs[i] += fm; }
+            if (j >= blo && j < bhi) {
+                double* fj = f3 + 3 * std::size_t(j);
+                double* tj = t3 + 3 * std::size_t(j);
+                fj[0] -= fx; fj[1] -= fy; fj[2] -= fz;
+                tj[0] += tjx; tj[1] += tjy; tj[2] += tjz;
+                if constexpr (Rec) fs[j] += fm;
             } else {
-                ghosts->push_back(ContactGhost{j, -f, tj, fm});
+                ghosts->push_back(ContactGhost{j, Vec3(-fx, -fy, -fz), Vec3(tjx, tjy, tjz), fm});
             }
         }
         ncont += std::size_t(n);
