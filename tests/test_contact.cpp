@@ -332,6 +332,56 @@ TEST(ContactLaw, RollingModelsAngularMomentum) {
     EXPECT_GT(own.first, 1e-6) << "own spin: not conserved (EDEM's model)";
 }
 
+// A pair that separates and touches again with its lists unchanged starts from a zero spring
+// (the pack zeroes an apart pair's spring where its flag says it touched at the last pass,
+// Workspace::pair_seen): the second impact gives the bits of the same impact in a simulation
+// built afresh at the moment before it (a new list, new springs). A spring carried over from
+// the first impact (a flag wrong) would change the rebound by order one of its tangential part.
+TEST(ContactLaw, SpringStartsFromZeroWhenAPairTouchesAgain) {
+    const auto glass = material(1e8, 0.25, 2460);
+    auto model = bare_model(glass, 1e-6);
+    model.particle_particle = {0.9, 0.6, 0.0};
+    model.skin = 0.004;      // a fixed skin of 4 mm: the particles travel far less between the impacts
+    model.skin_steps = 0;
+    const double r = 0.0025;
+    hopper::Particles p;
+    p.add(Vec3(0, 0, 0), Vec3::Zero(), Vec3::Zero(), 2 * r, glass.density, 0, 0);
+    p.add(Vec3(2 * r + 1e-6, 0.0005, 0), Vec3(-0.2, 0.02, 0), Vec3::Zero(), 2 * r, glass.density, 0, 1);
+    Simulation a(model, p);
+    auto touching = [&](const Simulation& s) {
+        return (s.particles().x[1] - s.particles().x[0]).norm() < 2 * r;
+    };
+    auto impact = [&](Simulation& s) {
+        int n = 0;
+        while (!touching(s) && n < 20000) { ASSERT_EQ(s.step(), hopper::StepStatus::ok); ++n; }
+        while (touching(s) && n < 40000) { ASSERT_EQ(s.step(), hopper::StepStatus::ok); ++n; }
+        for (int k = 0; k < 20; ++k) ASSERT_EQ(s.step(), hopper::StepStatus::ok);  // apart: the spring is zeroed
+        ASSERT_LT(n, 40000) << "no impact";
+    };
+    impact(a);
+    // The first impact built a spring: the sliding velocity changed.
+    const Vec3 vt1 = a.particles().v[1] - a.particles().v[0];
+    EXPECT_GT(std::abs(vt1.y() - 0.02), 1e-3);
+    // Send them at each other again, the lists as they are (the same pair, no rebuild).
+    const std::size_t rebuilds = a.profile().rebuilds;
+    a.mutable_particles().v[0] = Vec3::Zero();
+    a.mutable_particles().v[1] = Vec3(-0.2, 0.02, 0);
+    a.mutable_particles().w[0] = Vec3::Zero();
+    a.mutable_particles().w[1] = Vec3::Zero();
+    a.mutable_particles().x[1] = a.particles().x[0] + Vec3(2 * r + 1e-6, 0.0005, 0);
+    Simulation b(model, a.particles());  // the same moment, a new simulation: new lists, zero springs
+    impact(a);
+    impact(b);
+    EXPECT_EQ(a.profile().rebuilds, rebuilds) << "the lists were rebuilt: the test no longer tests the flags";
+    for (int i = 0; i < 2; ++i) {
+        EXPECT_EQ(a.particles().v[i], b.particles().v[i]) << i;
+        EXPECT_EQ(a.particles().w[i], b.particles().w[i]) << i;
+    }
+    std::printf("[measured] second impact: sliding velocity after %.6g m/s (fresh simulation %.6g), %zu rebuilds\n",
+                (a.particles().v[1] - a.particles().v[0]).y(), (b.particles().v[1] - b.particles().v[0]).y(),
+                a.profile().rebuilds);
+}
+
 // The Table 1 constants: the corrected 1/G* and the restitution-to-beta map.
 TEST(ContactLaw, EffectiveModuli) {
     const auto a = material(1e8, 0.25, 2460);
