@@ -176,7 +176,7 @@ void Simulation::pair_pass(const PairPassArgs& a) {
     Workspace& ws = *ws_;
     // The vector pack reads positions and radii as rows: the drift's, or filled here where
     // the particles have changed since (a rebuild's reordering, a pass with no drift before).
-    const bool rows = ws.pack != &simd::pack_scalar;
+    const bool rows = ws.pack_rows();
     double* xr = rows ? ws.xr_rows(N) : nullptr;
     if (rows && !ws.xr_fresh) {
         for_rows(N, [&](std::size_t b, std::size_t e, int) {

@@ -49,7 +49,7 @@ void Simulation::drift() {
     da.half = 0.5 * model_.dt;
     da.dt = model_.dt;
     // The pack's rows of positions and radii, written as the positions change.
-    const bool rows = ws_->pack != &simd::pack_scalar;
+    const bool rows = ws_->pack_rows();
     if (rows) { da.xr = ws_->xr_rows(N); da.r = p_.radius.data(); }
     const simd::DriftFn stage = ws_->stages->drift;
     // The movers are recorded where the lists may be updated for them alone (lists_update).

@@ -131,9 +131,10 @@ struct Simulation::Workspace {
 
     /// Positions and radii as rows (x, y, z, r) for the AVX-512 pack (simd::PairSource::xr),
     /// written by the drift for the step's force pass (xr_fresh); a force pass after anything
-    /// else fills them first (refresh_xr). 32-byte rows from xr_rows().
+    /// else fills them first (pair_pass). 32-byte rows from xr_rows(); only where pack_rows().
     std::vector<double> xr;
     bool xr_fresh = false;
+    bool pack_rows() const { return pack != &simd::pack_scalar; }
     double* xr_rows(std::size_t n) {
         if (xr.size() < 4 * n + 4) xr.resize(4 * n + 4);
         auto p = reinterpret_cast<std::uintptr_t>(xr.data());

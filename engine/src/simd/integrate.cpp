@@ -71,7 +71,7 @@ static inline void spread3(__m512d a, __m512d& e0, __m512d& e1, __m512d& e2) {
 // The rows (x, y, z, r) of eight particles from their positions (three vectors of xyz triples)
 // and radii, written to rows (32-byte aligned, 4 doubles each).
 HOPPER_AVX512_TARGET
-static inline void rows4(__m512d x0, __m512d x1, __m512d x2, __m512d R, double* rows) {
+static inline void store_rows4(__m512d x0, __m512d x1, __m512d x2, __m512d R, double* rows) {
     __m512d X, Y, Z;
     deinterleave3(x0, x1, x2, X, Y, Z);
     // t0: x0 y0 x2 y2 | x4 y4 x6 y6, t1: x1 y1 x3 y3 | ..., t2, t3: z and r the same way.
@@ -114,7 +114,7 @@ std::size_t drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e) {
         const __m512d x1 = _mm512_add_pd(_mm512_loadu_pd(a.x + o + 8), _mm512_mul_pd(dt, v1));
         const __m512d x2 = _mm512_add_pd(_mm512_loadu_pd(a.x + o + 16), _mm512_mul_pd(dt, v2));
         _mm512_storeu_pd(a.x + o, x0); _mm512_storeu_pd(a.x + o + 8, x1); _mm512_storeu_pd(a.x + o + 16, x2);
-        if (a.xr) rows4(x0, x1, x2, _mm512_loadu_pd(a.r + i), a.xr + 4 * i);
+        if (a.xr) store_rows4(x0, x1, x2, _mm512_loadu_pd(a.r + i), a.xr + 4 * i);
         // The squared displacement since the build, (dx dx + dy dy) + dz dz per particle.
         const __m512d d0 = _mm512_sub_pd(x0, _mm512_loadu_pd(a.x0 + o));
         const __m512d d1 = _mm512_sub_pd(x1, _mm512_loadu_pd(a.x0 + o + 8));

@@ -1,9 +1,11 @@
 // The contact stages of the force pass (stages.h): pack, gather and store, each as its scalar
 // twin (the reference) and, on x86-64 with GCC, the AVX-512 stage beside it.
 //  - pack: the listed pairs examined eight at a time, flat over a block of rows, the touching
-//    ones appended to the batch with a compress in registers (positions and radii read with
-//    scalar loads into registers: vector gathers measured slower on the development machine,
-//    AMD EPYC, and so did lane arrays in memory and compressing stores to memory);
+//    ones appended to the batch with a compress in registers (each particle's position and
+//    radius read as one 32-byte row, the drift's PairSource::xr, and the eight rows transposed;
+//    vector gathers measured slower on the development machine, AMD EPYC, and so did lane
+//    arrays in memory and compressing stores to memory); an apart pair's springs are read, to
+//    zero them, only where its flag (PairSource::seen) says it touched at the last pass;
 //  - gather: the packed contacts' velocities, angular velocities and springs (rows of three
 //    doubles loaded whole and transposed);
 //  - store: springs back, the largest overlap.
