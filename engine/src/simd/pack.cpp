@@ -117,8 +117,10 @@ static constexpr auto kBytesOfBits = [] {
     return t;
 }();
 
-// Zeroes the rows of three doubles of the pairs k + q for the set bits q of mask; most are zero
-// already (the pair has been apart for a while): a load and no store then (no cache line
+// Zeroes the rows of three doubles of the pairs k + q for the set bits q of mask. With the flags
+// (PairSource::seen) these are the pairs that touched at the last pass, or every apart pair
+// once after the lists change; without them (loose pairs, the ledger's copies) every apart
+// pair, most of them zero already: a row that is zero is loaded and not stored (no cache line
 // dirtied for nothing).
 static inline void zero_rows(double* rows, std::uint32_t k, unsigned mask) {
     while (mask) {
