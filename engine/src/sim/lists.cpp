@@ -20,6 +20,7 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 void Simulation::list_rebuild(const std::vector<std::int64_t>& new_to_old) {
     const auto t0 = Clock::now();
     ws_->xr_fresh = false;  // the particles may be wrapped and reordered
+    ws_->vw_fresh = false;
     fold_loose_pairs();  // the old lists, whole, for the history
     const Domain& dom = model_.domain;
     const std::size_t N = p_.size();

@@ -187,8 +187,23 @@ void Simulation::pair_pass(const PairPassArgs& a) {
         });
         ws.xr_fresh = true;
     }
-    const int T = pool_->serial(N) ? 1 : pool_->size();
+    // The gather's body rows the same way (not for the ledger's pass: it reads other velocities).
     const bool ledger = a.ledger != nullptr;
+    const bool body = ws.body_rows() && !ledger;
+    double* vw = body ? ws.vw_rows(N) : nullptr;
+    if (body && !ws.vw_fresh) {
+        for_rows(N, [&](std::size_t b, std::size_t e, int) {
+            for (std::size_t i = b; i < e; ++i) {
+                double* q = vw + 8 * i;
+                const Vec3& v = p_.v[i];
+                const Vec3& w = p_.w[i];
+                q[0] = v.x(); q[1] = v.y(); q[2] = v.z(); q[3] = p_.mass[i];
+                q[4] = w.x(); q[5] = w.y(); q[6] = w.z(); q[7] = p_.inv_inertia[i];
+            }
+        });
+        ws.vw_fresh = true;
+    }
+    const int T = pool_->serial(N) ? 1 : pool_->size();
     if (!ledger) ws.begin_pass(T);
     else a.sums->assign(std::size_t(T), ContactDissipation{});
     if (ws.pair_owner.size() != pairs_.j.size()) lists_changed();
@@ -231,6 +246,7 @@ void Simulation::pair_pass(const PairPassArgs& a) {
         }
         rows.body.v = a.v; rows.body.w = a.w; rows.body.m = p_.mass.data();
         rows.body.iinv = p_.inv_inertia.data(); rows.body.hist = a.hist; rows.body.rhist = a.rhist;
+        rows.body.vw = vw;
         if (rec) rows.run<true>(pairs_.offset[b], pairs_.offset[e]);
         else rows.run<false>(pairs_.offset[b], pairs_.offset[e]);
         // The loose pairs of the thread's rows (local list updates since the last build).

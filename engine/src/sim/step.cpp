@@ -51,6 +51,9 @@ void Simulation::drift() {
     // The pack's rows of positions and radii, written as the positions change.
     const bool rows = ws_->pack_rows();
     if (rows) { da.xr = ws_->xr_rows(N); da.r = p_.radius.data(); }
+    // The gather's rows of velocities, masses and inverse moments of inertia, the same way.
+    const bool body = ws_->body_rows();
+    if (body) { da.vw = ws_->vw_rows(N); da.m = p_.mass.data(); }
     const simd::DriftFn stage = ws_->stages->drift;
     // The movers are recorded where the lists may be updated for them alone (lists_update).
     const std::size_t cap = model_.local_update_max > 0 && share ? model_.local_update_max + 1 : 0;
@@ -68,6 +71,7 @@ void Simulation::drift() {
     for (std::size_t n : ws_->nmovers) skin_used_ |= (n != 0);
     ws_->forces_zeroed = true;
     ws_->xr_fresh = rows;
+    ws_->vw_fresh = body;
     time_ += model_.dt;
     ++steps_;
     open_due_gates();
@@ -99,6 +103,7 @@ void Simulation::force_pass(void (Simulation::*closing)(std::size_t, std::size_t
                 std::chrono::duration<double>(t3 - t2).count()};
     });
     ws_->xr_fresh = false;  // the next pass reads rows written after it
+    ws_->vw_fresh = false;
     prof_.ghost_merge += took[0];
     prof_.wall_contacts += took[1];
     prof_.gravity_kick += took[2];

@@ -140,6 +140,18 @@ struct Simulation::Workspace {
         auto p = reinterpret_cast<std::uintptr_t>(xr.data());
         return reinterpret_cast<double*>((p + 31) & ~std::uintptr_t(31));
     }
+    /// Velocities, masses, angular velocities and inverse moments of inertia as rows (vx, vy,
+    /// vz, m, wx, wy, wz, 1/I) for the AVX-512 gather (simd::BodySource::vw): one cache line
+    /// per particle instead of four arrays. Written by the drift like xr (vw_fresh), filled by
+    /// pair_pass otherwise; 64-byte rows from vw_rows(); only where body_rows().
+    std::vector<double> vw;
+    bool vw_fresh = false;
+    bool body_rows() const { return stages && stages->gather != &simd::gather_scalar; }
+    double* vw_rows(std::size_t n) {
+        if (vw.size() < 8 * n + 8) vw.resize(8 * n + 8);
+        auto p = reinterpret_cast<std::uintptr_t>(vw.data());
+        return reinterpret_cast<double*>((p + 63) & ~std::uintptr_t(63));
+    }
     std::vector<Index> pair_owner;   ///< row of each listed pair (the pack walks the list flat)
     /// Per listed pair, 0 where its springs are known to be zero (it was apart at the last pass
     /// and the pack zeroed them), 1 where they may not be; all 1 when the lists change
@@ -163,7 +175,7 @@ struct Simulation::Workspace {
         nonfinite.assign(nbuf, 0);
     }
     std::size_t bytes() const {
-        std::size_t b = pair_owner.capacity() * sizeof(Index) + pair_seen.capacity() + xr.capacity() * sizeof(double) + perm_v.capacity() * sizeof(Vec3) +
+        std::size_t b = pair_owner.capacity() * sizeof(Index) + pair_seen.capacity() + (xr.capacity() + vw.capacity()) * sizeof(double) + perm_v.capacity() * sizeof(Vec3) +
                         perm_d.capacity() * sizeof(double) + perm_u16.capacity() * sizeof(std::uint16_t) +
                         perm_u32.capacity() * sizeof(std::uint32_t) + batch.size() * sizeof(simd::PairBatch);
         for (const auto& v : ghosts) b += v.capacity() * sizeof(Ghost);

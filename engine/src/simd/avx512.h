@@ -26,4 +26,21 @@ static inline void deinterleave3(__m512d a0, __m512d a1, __m512d a2, __m512d& X,
                                _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15), a2);
 }
 
+// Two 4x4 transposes at once, one in each 256-bit half: lane c of o_k's half is lane k of a_c's
+// half. Four vectors of eight lanes (X, Y, Z, W) become the eight rows (X[q], Y[q], Z[q], W[q]),
+// o_k holding row k in its low half and row k + 4 in its high half; and the other way round.
+HOPPER_AVX512_TARGET
+static inline void transpose_halves(__m512d a0, __m512d a1, __m512d a2, __m512d a3, __m512d& o0, __m512d& o1,
+                                    __m512d& o2, __m512d& o3) {
+    // t0: a0[0] a1[0] a0[2] a1[2] | the same of the high halves, t1: a0[1] a1[1] a0[3] a1[3] | ...,
+    // t2, t3 the same of a2 and a3.
+    const __m512d t0 = _mm512_unpacklo_pd(a0, a1), t1 = _mm512_unpackhi_pd(a0, a1);
+    const __m512d t2 = _mm512_unpacklo_pd(a2, a3), t3 = _mm512_unpackhi_pd(a2, a3);
+    const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13), hi = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+    o0 = _mm512_permutex2var_pd(t0, lo, t2);
+    o2 = _mm512_permutex2var_pd(t0, hi, t2);
+    o1 = _mm512_permutex2var_pd(t1, lo, t3);
+    o3 = _mm512_permutex2var_pd(t1, hi, t3);
+}
+
 }  // namespace hopper::simd

@@ -31,6 +31,11 @@ std::size_t drift_scalar(const DriftArgs& a, std::size_t b, std::size_t e) {
             double* q = a.xr + 4 * i;
             q[0] = x[0]; q[1] = x[1]; q[2] = x[2]; q[3] = a.r[i];
         }
+        if (a.vw) {
+            double* q = a.vw + 8 * i;
+            q[0] = v[0]; q[1] = v[1]; q[2] = v[2]; q[3] = a.m[i];
+            q[4] = w[0]; q[5] = w[1]; q[6] = w[2]; q[7] = a.ii[i];
+        }
         // Each particle against its own share of the skin (the adaptive skin) or skin/2.
         const double s2 = a.share ? a.share[i] * a.share[i] : a.trigger;
         if ((dd[0] * dd[0] + dd[1] * dd[1]) + dd[2] * dd[2] > s2) {
@@ -74,20 +79,34 @@ HOPPER_AVX512_TARGET
 static inline void store_rows4(__m512d x0, __m512d x1, __m512d x2, __m512d R, double* rows) {
     __m512d X, Y, Z;
     deinterleave3(x0, x1, x2, X, Y, Z);
-    // t0: x0 y0 x2 y2 | x4 y4 x6 y6, t1: x1 y1 x3 y3 | ..., t2, t3: z and r the same way.
-    const __m512d t0 = _mm512_unpacklo_pd(X, Y), t1 = _mm512_unpackhi_pd(X, Y);
-    const __m512d t2 = _mm512_unpacklo_pd(Z, R), t3 = _mm512_unpackhi_pd(Z, R);
-    const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11), hi = _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15);
-    const __m512d r02 = _mm512_permutex2var_pd(t0, lo, t2), r46 = _mm512_permutex2var_pd(t0, hi, t2);
-    const __m512d r13 = _mm512_permutex2var_pd(t1, lo, t3), r57 = _mm512_permutex2var_pd(t1, hi, t3);
-    _mm256_store_pd(rows + 0, _mm512_castpd512_pd256(r02));
-    _mm256_store_pd(rows + 4, _mm512_castpd512_pd256(r13));
-    _mm256_store_pd(rows + 8, _mm512_extractf64x4_pd(r02, 1));
-    _mm256_store_pd(rows + 12, _mm512_extractf64x4_pd(r13, 1));
-    _mm256_store_pd(rows + 16, _mm512_castpd512_pd256(r46));
-    _mm256_store_pd(rows + 20, _mm512_castpd512_pd256(r57));
-    _mm256_store_pd(rows + 24, _mm512_extractf64x4_pd(r46, 1));
-    _mm256_store_pd(rows + 28, _mm512_extractf64x4_pd(r57, 1));
+    __m512d r04, r15, r26, r37;  // rows q (low half) and q + 4 (high half)
+    transpose_halves(X, Y, Z, R, r04, r15, r26, r37);
+    _mm256_store_pd(rows + 0, _mm512_castpd512_pd256(r04));
+    _mm256_store_pd(rows + 4, _mm512_castpd512_pd256(r15));
+    _mm256_store_pd(rows + 8, _mm512_castpd512_pd256(r26));
+    _mm256_store_pd(rows + 12, _mm512_castpd512_pd256(r37));
+    _mm256_store_pd(rows + 16, _mm512_extractf64x4_pd(r04, 1));
+    _mm256_store_pd(rows + 20, _mm512_extractf64x4_pd(r15, 1));
+    _mm256_store_pd(rows + 24, _mm512_extractf64x4_pd(r26, 1));
+    _mm256_store_pd(rows + 28, _mm512_extractf64x4_pd(r37, 1));
+}
+
+// The rows (vx, vy, vz, m, wx, wy, wz, 1/I) of eight particles from their velocities and
+// angular velocities (three vectors of xyz triples each), masses and inverse moments of
+// inertia, written to rows (64-byte aligned, 8 doubles each: one cache line).
+HOPPER_AVX512_TARGET
+static inline void store_rows8(__m512d v0, __m512d v1, __m512d v2, __m512d M, __m512d w0, __m512d w1, __m512d w2,
+                               __m512d II, double* rows) {
+    __m512d X, Y, Z, a[4], b[4];
+    deinterleave3(v0, v1, v2, X, Y, Z);
+    transpose_halves(X, Y, Z, M, a[0], a[1], a[2], a[3]);  // (v, m) of rows q and q + 4
+    deinterleave3(w0, w1, w2, X, Y, Z);
+    transpose_halves(X, Y, Z, II, b[0], b[1], b[2], b[3]);  // (w, 1/I) of the same
+    // Row q: the low halves of a[q] and b[q] (0x44), row q + 4 their high halves (0xee).
+    for (int q = 0; q < 4; ++q) {
+        _mm512_store_pd(rows + 8 * q, _mm512_shuffle_f64x2(a[q], b[q], 0x44));
+        _mm512_store_pd(rows + 8 * (q + 4), _mm512_shuffle_f64x2(a[q], b[q], 0xee));
+    }
 }
 
 HOPPER_AVX512_TARGET
@@ -105,9 +124,11 @@ std::size_t drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e) {
         v1 = _mm512_add_pd(v1, _mm512_mul_pd(m1, _mm512_loadu_pd(a.f + o + 8)));
         v2 = _mm512_add_pd(v2, _mm512_mul_pd(m2, _mm512_loadu_pd(a.f + o + 16)));
         _mm512_storeu_pd(a.v + o, v0); _mm512_storeu_pd(a.v + o + 8, v1); _mm512_storeu_pd(a.v + o + 16, v2);
-        _mm512_storeu_pd(a.w + o, _mm512_add_pd(_mm512_loadu_pd(a.w + o), _mm512_mul_pd(n0, _mm512_loadu_pd(a.t + o))));
-        _mm512_storeu_pd(a.w + o + 8, _mm512_add_pd(_mm512_loadu_pd(a.w + o + 8), _mm512_mul_pd(n1, _mm512_loadu_pd(a.t + o + 8))));
-        _mm512_storeu_pd(a.w + o + 16, _mm512_add_pd(_mm512_loadu_pd(a.w + o + 16), _mm512_mul_pd(n2, _mm512_loadu_pd(a.t + o + 16))));
+        const __m512d w0 = _mm512_add_pd(_mm512_loadu_pd(a.w + o), _mm512_mul_pd(n0, _mm512_loadu_pd(a.t + o)));
+        const __m512d w1 = _mm512_add_pd(_mm512_loadu_pd(a.w + o + 8), _mm512_mul_pd(n1, _mm512_loadu_pd(a.t + o + 8)));
+        const __m512d w2 = _mm512_add_pd(_mm512_loadu_pd(a.w + o + 16), _mm512_mul_pd(n2, _mm512_loadu_pd(a.t + o + 16)));
+        _mm512_storeu_pd(a.w + o, w0); _mm512_storeu_pd(a.w + o + 8, w1); _mm512_storeu_pd(a.w + o + 16, w2);
+        if (a.vw) store_rows8(v0, v1, v2, _mm512_loadu_pd(a.m + i), w0, w1, w2, _mm512_loadu_pd(a.ii + i), a.vw + 8 * i);
         _mm512_storeu_pd(a.f + o, zero); _mm512_storeu_pd(a.f + o + 8, zero); _mm512_storeu_pd(a.f + o + 16, zero);
         _mm512_storeu_pd(a.t + o, zero); _mm512_storeu_pd(a.t + o + 8, zero); _mm512_storeu_pd(a.t + o + 16, zero);
         const __m512d x0 = _mm512_add_pd(_mm512_loadu_pd(a.x + o), _mm512_mul_pd(dt, v0));

@@ -6,8 +6,9 @@
 //    vector gathers measured slower on the development machine, AMD EPYC, and so did lane
 //    arrays in memory and compressing stores to memory); an apart pair's springs are read, to
 //    zero them, only where its flag (PairSource::seen) says it touched at the last pass;
-//  - gather: the packed contacts' velocities, angular velocities and springs (rows of three
-//    doubles loaded whole and transposed);
+//  - gather: the packed contacts' velocities, angular velocities, masses and inverse moments
+//    of inertia (each particle's as one 64-byte row, the drift's BodySource::vw, or from four
+//    arrays without it) and springs (rows of three doubles loaded whole and transposed);
 //  - store: springs back, the largest overlap.
 // Compiled with -ffp-contract=off: the twins round the same, operation for operation.
 #include "simd/stages.h"
@@ -136,18 +137,24 @@ static inline void zero_rows(double* rows, std::uint32_t k, unsigned mask) {
 // Eight rows of four doubles, turned into one vector per component (W: the fourth).
 HOPPER_AVX512_TARGET
 static inline void lanes_of_rows(const __m256d (&r)[8], __m512d& X, __m512d& Y, __m512d& Z, __m512d& W) {
-    const __m512d a0 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[0]), r[4], 1);
-    const __m512d a1 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[1]), r[5], 1);
-    const __m512d a2 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[2]), r[6], 1);
-    const __m512d a3 = _mm512_insertf64x4(_mm512_castpd256_pd512(r[3]), r[7], 1);
-    // t0: x0 x1 z0 z1 | x4 x5 z4 z5, t1: y0 y1 w0 w1 | y4 y5 w4 w5, t2, t3 the same for 2, 3, 6, 7.
-    const __m512d t0 = _mm512_unpacklo_pd(a0, a1), t1 = _mm512_unpackhi_pd(a0, a1);
-    const __m512d t2 = _mm512_unpacklo_pd(a2, a3), t3 = _mm512_unpackhi_pd(a2, a3);
-    const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13), hi = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
-    X = _mm512_permutex2var_pd(t0, lo, t2);
-    Z = _mm512_permutex2var_pd(t0, hi, t2);
-    Y = _mm512_permutex2var_pd(t1, lo, t3);
-    W = _mm512_permutex2var_pd(t1, hi, t3);
+    transpose_halves(_mm512_insertf64x4(_mm512_castpd256_pd512(r[0]), r[4], 1),
+                     _mm512_insertf64x4(_mm512_castpd256_pd512(r[1]), r[5], 1),
+                     _mm512_insertf64x4(_mm512_castpd256_pd512(r[2]), r[6], 1),
+                     _mm512_insertf64x4(_mm512_castpd256_pd512(r[3]), r[7], 1), X, Y, Z, W);
+}
+
+// The body rows (vx, vy, vz, m, wx, wy, wz, 1/I) of eight particles (64-byte aligned: one
+// aligned load each), one vector per component.
+HOPPER_AVX512_TARGET
+static inline void rows8(const double* base, const std::uint32_t* idx, __m512d& VX, __m512d& VY, __m512d& VZ,
+                         __m512d& M, __m512d& WX, __m512d& WY, __m512d& WZ, __m512d& II) {
+    __m512d r[8];
+    for (int q = 0; q < 8; ++q) r[q] = _mm512_load_pd(base + 8 * std::size_t(idx[q]));
+    // The low halves (v, m) of rows q and q + 4 side by side (0x44), then the high halves (w, 1/I).
+    transpose_halves(_mm512_shuffle_f64x2(r[0], r[4], 0x44), _mm512_shuffle_f64x2(r[1], r[5], 0x44),
+                     _mm512_shuffle_f64x2(r[2], r[6], 0x44), _mm512_shuffle_f64x2(r[3], r[7], 0x44), VX, VY, VZ, M);
+    transpose_halves(_mm512_shuffle_f64x2(r[0], r[4], 0xee), _mm512_shuffle_f64x2(r[1], r[5], 0xee),
+                     _mm512_shuffle_f64x2(r[2], r[6], 0xee), _mm512_shuffle_f64x2(r[3], r[7], 0xee), WX, WY, WZ, II);
 }
 
 // Rows (x, y, z, r) of eight particles (32-byte aligned), one vector per component.
@@ -258,19 +265,33 @@ void gather_avx512(PairBatch& b, const BodySource& s) {
             tk[q] = in ? b.k[m + q] : b.k[0];
         }
         __m512d xi, yi, zi, xj, yj, zj;
-        rows3(s.v, ti, xi, yi, zi);
-        rows3(s.v, tj, xj, yj, zj);
-        _mm512_storeu_pd(b.vx + m, _mm512_sub_pd(xi, xj));
-        _mm512_storeu_pd(b.vy + m, _mm512_sub_pd(yi, yj));
-        _mm512_storeu_pd(b.vz + m, _mm512_sub_pd(zi, zj));
-        rows3(s.w, ti, xi, yi, zi);
-        rows3(s.w, tj, xj, yj, zj);
-        _mm512_storeu_pd(b.wix + m, xi); _mm512_storeu_pd(b.wiy + m, yi); _mm512_storeu_pd(b.wiz + m, zi);
-        _mm512_storeu_pd(b.wjx + m, xj); _mm512_storeu_pd(b.wjy + m, yj); _mm512_storeu_pd(b.wjz + m, zj);
-        _mm512_storeu_pd(b.mi + m, lanes(s.m, ti));
-        _mm512_storeu_pd(b.mj + m, lanes(s.m, tj));
-        _mm512_storeu_pd(b.ii + m, lanes(s.iinv, ti));
-        _mm512_storeu_pd(b.ij + m, lanes(s.iinv, tj));
+        if (s.vw) {
+            // One cache line per particle: v, m, w, 1/I together.
+            __m512d mi, ii, wxi, wyi, wzi, mj, ij, wxj, wyj, wzj;
+            rows8(s.vw, ti, xi, yi, zi, mi, wxi, wyi, wzi, ii);
+            rows8(s.vw, tj, xj, yj, zj, mj, wxj, wyj, wzj, ij);
+            _mm512_storeu_pd(b.vx + m, _mm512_sub_pd(xi, xj));
+            _mm512_storeu_pd(b.vy + m, _mm512_sub_pd(yi, yj));
+            _mm512_storeu_pd(b.vz + m, _mm512_sub_pd(zi, zj));
+            _mm512_storeu_pd(b.wix + m, wxi); _mm512_storeu_pd(b.wiy + m, wyi); _mm512_storeu_pd(b.wiz + m, wzi);
+            _mm512_storeu_pd(b.wjx + m, wxj); _mm512_storeu_pd(b.wjy + m, wyj); _mm512_storeu_pd(b.wjz + m, wzj);
+            _mm512_storeu_pd(b.mi + m, mi); _mm512_storeu_pd(b.mj + m, mj);
+            _mm512_storeu_pd(b.ii + m, ii); _mm512_storeu_pd(b.ij + m, ij);
+        } else {
+            rows3(s.v, ti, xi, yi, zi);
+            rows3(s.v, tj, xj, yj, zj);
+            _mm512_storeu_pd(b.vx + m, _mm512_sub_pd(xi, xj));
+            _mm512_storeu_pd(b.vy + m, _mm512_sub_pd(yi, yj));
+            _mm512_storeu_pd(b.vz + m, _mm512_sub_pd(zi, zj));
+            rows3(s.w, ti, xi, yi, zi);
+            rows3(s.w, tj, xj, yj, zj);
+            _mm512_storeu_pd(b.wix + m, xi); _mm512_storeu_pd(b.wiy + m, yi); _mm512_storeu_pd(b.wiz + m, zi);
+            _mm512_storeu_pd(b.wjx + m, xj); _mm512_storeu_pd(b.wjy + m, yj); _mm512_storeu_pd(b.wjz + m, zj);
+            _mm512_storeu_pd(b.mi + m, lanes(s.m, ti));
+            _mm512_storeu_pd(b.mj + m, lanes(s.m, tj));
+            _mm512_storeu_pd(b.ii + m, lanes(s.iinv, ti));
+            _mm512_storeu_pd(b.ij + m, lanes(s.iinv, tj));
+        }
         if (s.hist) {
             rows3(s.hist, tk, xi, yi, zi);
             _mm512_storeu_pd(b.hx + m, xi); _mm512_storeu_pd(b.hy + m, yi); _mm512_storeu_pd(b.hz + m, zi);
@@ -288,16 +309,12 @@ HOPPER_AVX512_TARGET
 static inline void store_rows(const PairBatch& b, const double* X, const double* Y, const double* Z, double* rows, int m,
                               int cnt) {
     const __m512d hx = _mm512_loadu_pd(X + m), hy = _mm512_loadu_pd(Y + m), hz = _mm512_loadu_pd(Z + m);
-    // t0: x0 y0 x2 y2 | x4 y4 x6 y6, t1: x1 y1 x3 y3 | ..., t2/t3: z0 z0 z2 z2 | ... and z1 z1 z3 z3 | ...
-    const __m512d t0 = _mm512_unpacklo_pd(hx, hy), t1 = _mm512_unpackhi_pd(hx, hy);
-    const __m512d t2 = _mm512_unpacklo_pd(hz, hz), t3 = _mm512_unpackhi_pd(hz, hz);
-    const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11), hi = _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15);
-    // Rows (x y z .) of the lanes: r02 holds lanes 0 and 2, r46 lanes 4 and 6, r13, r57 the odd ones.
-    const __m512d r02 = _mm512_permutex2var_pd(t0, lo, t2), r46 = _mm512_permutex2var_pd(t0, hi, t2);
-    const __m512d r13 = _mm512_permutex2var_pd(t1, lo, t3), r57 = _mm512_permutex2var_pd(t1, hi, t3);
-    const __m256d row[8] = {_mm512_castpd512_pd256(r02), _mm512_castpd512_pd256(r13), _mm512_extractf64x4_pd(r02, 1),
-                            _mm512_extractf64x4_pd(r13, 1), _mm512_castpd512_pd256(r46), _mm512_castpd512_pd256(r57),
-                            _mm512_extractf64x4_pd(r46, 1), _mm512_extractf64x4_pd(r57, 1)};
+    // Rows (x y z .) of the lanes: r04 holds lanes 0 and 4, r15 lanes 1 and 5, and so on.
+    __m512d r04, r15, r26, r37;
+    transpose_halves(hx, hy, hz, hz, r04, r15, r26, r37);
+    const __m256d row[8] = {_mm512_castpd512_pd256(r04), _mm512_castpd512_pd256(r15), _mm512_castpd512_pd256(r26),
+                            _mm512_castpd512_pd256(r37), _mm512_extractf64x4_pd(r04, 1), _mm512_extractf64x4_pd(r15, 1),
+                            _mm512_extractf64x4_pd(r26, 1), _mm512_extractf64x4_pd(r37, 1)};
     for (int q = 0; q < cnt; ++q) _mm256_mask_storeu_pd(rows + 3 * std::size_t(b.k[m + q]), 0x7, row[q]);
 }
 

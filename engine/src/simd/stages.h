@@ -60,6 +60,10 @@ struct BodySource {
     const double* iinv = nullptr;
     const double* hist = nullptr;
     const double* rhist = nullptr;  ///< rolling spring torques (RollingModel::epsd), else null
+    /// The same v, m, w and 1/I as rows (vx, vy, vz, m, wx, wy, wz, 1/I) of 64 bytes, 64-byte
+    /// aligned (null: none): the AVX-512 gather reads a particle with one load, one cache line,
+    /// instead of four arrays (the scalar twin reads the arrays).
+    const double* vw = nullptr;
 };
 /// Gather stage: fills the per-contact inputs (v_i - v_j, w_i, w_j, masses, inverse moments
 /// of inertia, springs, rolling springs) of the batch's lanes [0, n) from i, j, k (the vector stage fills up to
@@ -73,7 +77,8 @@ using PairGatherFn = void (*)(PairBatch& b, const BodySource& src);
 using PairStoreFn = double (*)(const PairBatch& b, double* hist, double* rhist, double maxov, int& at);
 
 /// Drift of the particles [b, e): v += dt/2 f/m, w += dt/2 t/I, f = t = 0, x += dt v (and,
-/// with xr, the rows x, y, z, r of the new positions and the radii r for the pack); returns
+/// with xr, the rows x, y, z, r of the new positions and the radii r for the pack; with vw,
+/// the rows vx, vy, vz, m, wx, wy, wz, 1/I of the new velocities for the gather); returns
 /// how many have moved further from their position at the build than their share of the skin
 /// (share[i], or sqrt(trigger) with share null), and writes the first `cap` of them, in
 /// ascending order, to movers (null: none written). Vec3 arrays as 3 doubles per particle.
@@ -83,6 +88,8 @@ struct DriftArgs {
     double trigger, half, dt;
     double* xr = nullptr;        ///< rows of 4 doubles (PairSource::xr), null: none
     const double* r = nullptr;   ///< radii (with xr)
+    double* vw = nullptr;        ///< rows of 8 doubles (BodySource::vw) of the new v and w, null: none
+    const double* m = nullptr;   ///< masses (with vw; ii gives the 1/I)
     std::uint32_t* movers = nullptr;
     std::size_t cap = 0;
 };
