@@ -220,6 +220,8 @@ int time_discharge(hopper::Run& run, const BenchOptions& opt) {
     const double ns = wall * 1e9 / double(particle_steps);
     const double mean_particles = double(particle_steps) / double(std::max<long long>(1, done));
     const double bpp = double(max_bytes) / double(n0);
+    // The fill's log (batches, the cut, the settled bed) to stderr, the figures to stdout.
+    if (fill) std::fputs(run.log().c_str(), stderr);
     std::printf("scene                  %s\n", opt.scene.c_str());
     if (fill) {
         const auto r = run.hopper()->results();

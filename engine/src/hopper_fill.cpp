@@ -136,13 +136,16 @@ double HopperRun::place(const std::vector<double>& d, double z_lo, double z_hi, 
     return z_hi;
 }
 
-bool HopperRun::settled() const {
+bool HopperRun::settled(double zmax) const {
     const auto& p = sim_->particles();
-    if (p.size() == 0) return true;
     double ke = 0;
-    for (std::size_t i = 0; i < p.size(); ++i)
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < p.size(); ++i) {
+        if (!(p.x[i].z() <= zmax)) continue;
         ke += 0.5 * p.mass[i] * p.v[i].squaredNorm() + 0.5 * p.inertia[i] * p.w[i].squaredNorm();
-    return ke / double(p.size()) < fill_.ke_threshold;
+        ++n;
+    }
+    return n == 0 || ke / double(n) < fill_.ke_threshold;
 }
 
 // Equivalent flat-surface bed height: the height of a flat top that holds the bed's solid volume
@@ -226,14 +229,24 @@ void HopperRun::release_next_batch() {
 
 void HopperRun::settle() {
     const bool calm = settled() || sim_->time() > fill_.max_time;
-    if (!calm) return;
+    // A bed to be trimmed: with e near 1 the loose top, which the cut removes, rattles longest
+    // (paper-mono: the mean kinetic energy of the whole bed falls from 8e-7 to 1e-8 J per
+    // particle in the 0.4 s after the landing, most of it the top's; the cut then takes it below
+    // 1e-9). The cut needs only the part that stays at rest (the same threshold over the
+    // particles centred below the target); the bed left after the cut must then come to rest
+    // as a whole, as before, before it counts as settled.
+    const bool to_cut = fill_.bed_height > 0 && !cut_done_;
+    const bool calm_below = to_cut && !calm && settled(fill_.bed_height);
+    if (!calm && !calm_below) return;
     double phi = 0;
     const double h = measure_bed(phi);
     const double dm = psd_.mean_diameter;
     const double R = 0.5 * hopper_.cylinder_diameter;
+    const bool too_high = to_cut && h > fill_.bed_height + 0.5 * dm;
+    if (!calm && !too_high) return;  // the other branches need the whole bed at rest
     const bool short_of_target = fill_.bed_height > 0 && !cut_done_ && h < fill_.bed_height - dm;
     std::ostringstream o;
-    if (fill_.bed_height > 0 && !cut_done_ && h > fill_.bed_height + 0.5 * dm) {
+    if (too_high) {
         // Trim the bed to the target: remove particles centred above it.
         const auto& p = sim_->particles();
         std::vector<char> keep(p.size(), 1);
@@ -243,7 +256,8 @@ void HopperRun::settle() {
         sim_->remove_particles(keep);
         cut_done_ = true;
         o << "fill: t = " << sim_->time() << " s: bed " << h << " m, removed " << cut
-          << " particles above " << fill_.bed_height << " m\n";
+          << " particles above " << fill_.bed_height << " m"
+          << (calm ? "" : " (the part below at rest, the top still moving)") << "\n";
     } else if (fill_.batch_height > 0 && short_of_target && topups_ < 4) {
         // Batched fill short of the target: the deficit, batch by batch as before.
         fill_left_ = phi * kPi * R * R * (fill_.bed_height - h) * 1.04;

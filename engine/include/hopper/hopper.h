@@ -204,7 +204,9 @@ private:
     void place_batch(double z_lo, Particles& P);
     /// Batched fill: whether the last batch has landed (so the next one may be released).
     bool batch_landed() const;
-    bool settled() const;
+    /// Whether the mean kinetic energy (translation and rotation) per particle is below
+    /// fill.ke_threshold, over the particles centred at most zmax high (all by default).
+    bool settled(double zmax = std::numeric_limits<double>::infinity()) const;
     double measure_bed(double& packing) const;
     void remove_out();
     void sample();
