@@ -189,7 +189,7 @@ void Simulation::pair_pass(const PairPassArgs& a) {
     }
     // The gather's body rows the same way (not for the ledger's pass: it reads other velocities).
     const bool ledger = a.ledger != nullptr;
-    const bool body = ws.body_rows() && !ledger;
+    const bool body = ws.body_rows(N) && !ledger;
     double* vw = body ? ws.vw_rows(N) : nullptr;
     if (body && !ws.vw_fresh) {
         for_rows(N, [&](std::size_t b, std::size_t e, int) {

@@ -52,8 +52,9 @@ void Simulation::drift() {
     const bool rows = ws_->pack_rows();
     if (rows) { da.xr = ws_->xr_rows(N); da.r = p_.radius.data(); }
     // The gather's rows of velocities, masses and inverse moments of inertia, the same way.
-    const bool body = ws_->body_rows();
+    const bool body = ws_->body_rows(N);
     if (body) { da.vw = ws_->vw_rows(N); da.m = p_.mass.data(); }
+    else if (!ws_->vw.empty()) { ws_->vw.clear(); ws_->vw.shrink_to_fit(); }  // a bed grown past the rows' size
     const simd::DriftFn stage = ws_->stages->drift;
     // The movers are recorded where the lists may be updated for them alone (lists_update).
     const std::size_t cap = model_.local_update_max > 0 && share ? model_.local_update_max + 1 : 0;

@@ -5,8 +5,22 @@
 #include "sim/workspace.h"
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 namespace hopper {
+
+namespace {
+// The spring of a wall-list entry that does not touch starts from zero when it next does: only
+// written where it is not zero already (bit for bit; most such entries have been apart a
+// while, and a store to every one of them each step dirties their cache lines).
+inline void zero_spring(Vec3& h) {
+    std::uint64_t u[3];
+    static_assert(sizeof(Vec3) == sizeof u, "a spring is three doubles");
+    std::memcpy(u, h.data(), sizeof u);
+    if ((u[0] | u[1] | u[2]) != 0) h.setZero();
+}
+}  // namespace
 
 template <bool Tang, RollingModel Roll, bool Rec, bool Clamp>
 void Simulation::wall_contacts(std::size_t b, std::size_t e, int tid) {
@@ -25,12 +39,12 @@ void Simulation::wall_contacts(std::size_t b, std::size_t e, int tid) {
         for (Index k = WOFF[i]; k < WOFF[i + 1]; ++k) {
             const Wall& wall = model_.walls[wlist_.wall[k]];
             if (!wall.enabled) {
-                if constexpr (Tang) wlist_.hist[k].setZero();
+                if constexpr (Tang) zero_spring(wlist_.hist[k]);
                 continue;
             }
             const WallPoint wp = wall.closest(p_.x[i], wlist_.elem[k]);
             if (wp.dist2 >= ri * ri || wp.dist2 <= 1e-24 * ri * ri) {
-                if constexpr (Tang) wlist_.hist[k].setZero();
+                if constexpr (Tang) zero_spring(wlist_.hist[k]);
                 continue;
             }
             if (wall.kind == Wall::Kind::mesh && wp.feature == 1) {
@@ -39,7 +53,7 @@ void Simulation::wall_contacts(std::size_t b, std::size_t e, int tid) {
                 for (int u = 0; u < nused; ++u)
                     if (used_wall[u] == wlist_.wall[k] && (used[u] - wp.point).squaredNorm() <= 1e-20 * ri * ri) dup = true;
                 if (dup) {
-                    if constexpr (Tang) wlist_.hist[k].setZero();
+                    if constexpr (Tang) zero_spring(wlist_.hist[k]);
                     continue;
                 }
                 if (nused < 8) { used[nused] = wp.point; used_wall[nused] = wlist_.wall[k]; ++nused; }

@@ -143,10 +143,15 @@ struct Simulation::Workspace {
     /// Velocities, masses, angular velocities and inverse moments of inertia as rows (vx, vy,
     /// vz, m, wx, wy, wz, 1/I) for the AVX-512 gather (simd::BodySource::vw): one cache line
     /// per particle instead of four arrays. Written by the drift like xr (vw_fresh), filled by
-    /// pair_pass otherwise; 64-byte rows from vw_rows(); only where body_rows().
+    /// pair_pass otherwise; 64-byte rows from vw_rows(); only where body_rows(n).
     std::vector<double> vw;
     bool vw_fresh = false;
-    bool body_rows() const { return stages && stages->gather != &simd::gather_scalar; }
+    /// The rows pay where the bed's data stay in the caches (bench.toml, 26,547 particles: 7.5 %
+    /// less time per particle-step); at 182,706 (paper-mono) they measured about 5 % more, the
+    /// drift's extra 64 bytes per particle written to memory outweighing the gather's fewer
+    /// loads (the gather reads as many bytes either way). docs/performance.md, session 16.
+    static constexpr std::size_t kBodyRowsMax = 65536;
+    bool body_rows(std::size_t n) const { return stages && stages->gather != &simd::gather_scalar && n <= kBodyRowsMax; }
     double* vw_rows(std::size_t n) {
         if (vw.size() < 8 * n + 8) vw.resize(8 * n + 8);
         auto p = reinterpret_cast<std::uintptr_t>(vw.data());
