@@ -10,11 +10,13 @@
 namespace hopper {
 
 namespace {
-// Waiting: a few pause iterations (the next loop of a step usually starts within microseconds),
+// Waiting: pause iterations first (the next loop of a step usually starts within tens of
+// microseconds; 2,000 pauses are about 40 us here: bench.toml 1.5 % faster with two threads than
+// with 200, whose waits went on in sched_yield, a system call, and a VM's interrupt handling),
 // then yields (so that an oversubscribed machine, e.g. two test programs on two cores, gives the
 // core to whoever has work), then sleep on the condition variable.
-constexpr int kPause = 200;
-constexpr int kSpin = 2000;
+constexpr int kPause = 2000;
+constexpr int kSpin = 4000;
 inline void backoff(int k) {
     if (k < kPause) HOPPER_PAUSE();
     else std::this_thread::yield();
