@@ -102,6 +102,27 @@ TEST(Hopper, ModifiedCorrelations) {
     EXPECT_DOUBLE_EQ(all[3].rate, all[0].rate) << "Rose and Tanaka equal Beverloo for the seed's flat cone";
 }
 
+// The cut needs only the part of the bed that stays at rest (its top, cut away, may still
+// rattle); the bed after the cut must then be at rest as a whole before it counts as settled:
+// at the step the bed is marked settled, the whole bed's mean kinetic energy (translation and
+// rotation) is below fill.ke_threshold. ci-small's bed (e = 0.99) is cut while its top still
+// moves, which the log says (with the cut waiting for the whole bed, as before session 16, the
+// last expectation fails).
+TEST(Hopper, CutOnceThePartBelowIsAtRestSettledOnceTheWholeBedIs) {
+    auto l = load_ci_small();
+    auto run = make_run(l);
+    while (!run->bed_settled()) ASSERT_EQ(run->advance(), StepStatus::ok) << run->log();
+    const auto& p = run->sim().particles();
+    double ke = 0;
+    for (std::size_t i = 0; i < p.size(); ++i)
+        ke += 0.5 * p.mass[i] * p.v[i].squaredNorm() + 0.5 * p.inertia[i] * p.w[i].squaredNorm();
+    std::printf("[measured] ci-small settled at t = %.4f s, mean kinetic energy %.3g J per particle (threshold %.3g)\n",
+                run->sim().time(), ke / double(p.size()), l.scene.fill.ke_threshold);
+    EXPECT_LT(ke / double(p.size()), l.scene.fill.ke_threshold) << run->log();
+    EXPECT_NE(run->log().find("removed"), std::string::npos) << run->log();
+    EXPECT_NE(run->log().find("the part below at rest, the top still moving"), std::string::npos) << run->log();
+}
+
 TEST(Hopper, FillDischargeAndAccounting) {
     auto l = load_ci_small();
     auto run = make_run(l);
