@@ -174,34 +174,34 @@ void Simulation::ledger_pairs() {
 void Simulation::pair_pass(const PairPassArgs& a) {
     const std::size_t N = p_.size();
     Workspace& ws = *ws_;
-    // The vector pack reads positions and radii as rows: the drift's, or filled here where
-    // the particles have changed since (a rebuild's reordering, a pass with no drift before).
-    const bool rows = ws.pack_rows();
-    double* xr = rows ? ws.xr_rows(N) : nullptr;
-    if (rows && !ws.xr_fresh) {
-        for_rows(N, [&](std::size_t b, std::size_t e, int) {
-            for (std::size_t i = b; i < e; ++i) {
-                double* q = xr + 4 * i;
-                q[0] = p_.x[i].x(); q[1] = p_.x[i].y(); q[2] = p_.x[i].z(); q[3] = p_.radius[i];
-            }
-        });
-        ws.xr_fresh = true;
-    }
-    // The gather's body rows the same way (not for the ledger's pass: it reads other velocities).
+    // The vector pack reads positions and radii as rows, the vector gather velocities, masses
+    // and inverse moments of inertia (not for the ledger's pass: it reads other velocities):
+    // the drift's, or filled here, in one pass, where the particles have changed since (a
+    // rebuild's reordering, a pass with no drift before).
     const bool ledger = a.ledger != nullptr;
-    const bool body = ws.body_rows(N) && !ledger;
+    const bool rows = ws.pack_rows(), body = ws.body_rows(N) && !ledger;
+    double* xr = rows ? ws.xr_rows(N) : nullptr;
     double* vw = body ? ws.vw_rows(N) : nullptr;
-    if (body && !ws.vw_fresh) {
+    const bool fill_xr = rows && !ws.xr_fresh, fill_vw = body && !ws.vw_fresh;
+    if (fill_xr || fill_vw) {
         for_rows(N, [&](std::size_t b, std::size_t e, int) {
             for (std::size_t i = b; i < e; ++i) {
-                double* q = vw + 8 * i;
+                const Vec3& x = p_.x[i];
                 const Vec3& v = p_.v[i];
                 const Vec3& w = p_.w[i];
-                q[0] = v.x(); q[1] = v.y(); q[2] = v.z(); q[3] = p_.mass[i];
-                q[4] = w.x(); q[5] = w.y(); q[6] = w.z(); q[7] = p_.inv_inertia[i];
+                if (fill_xr) {
+                    double* q = xr + 4 * i;
+                    q[0] = x.x(); q[1] = x.y(); q[2] = x.z(); q[3] = p_.radius[i];
+                }
+                if (fill_vw) {
+                    double* q = vw + 8 * i;
+                    q[0] = v.x(); q[1] = v.y(); q[2] = v.z(); q[3] = p_.mass[i];
+                    q[4] = w.x(); q[5] = w.y(); q[6] = w.z(); q[7] = p_.inv_inertia[i];
+                }
             }
         });
-        ws.vw_fresh = true;
+        ws.xr_fresh = ws.xr_fresh || fill_xr;
+        ws.vw_fresh = ws.vw_fresh || fill_vw;
     }
     const int T = pool_->serial(N) ? 1 : pool_->size();
     if (!ledger) ws.begin_pass(T);
