@@ -398,7 +398,10 @@ TEST(ContactLaw, EffectiveModuli) {
 // run. Tolerance 1e-9 relative to each quantity's scale: the two differ only by rounding (fused
 // multiply-adds, another order of a few products); a wrong sign, a missing term or a branch
 // turned into the wrong select is off by order one.
-TEST(PairBatch, MatchesTheScalarLawInEveryInstructionSet) {
+namespace {
+/// wall: the particle-wall build of the kernel (j an infinitely large, heavy wall at rest, the
+/// law the wall stage used to evaluate one contact at a time).
+void check_batch_against_scalar(bool wall) {
     using namespace hopper;
     using namespace hopper::simd;
     std::mt19937_64 rng(7);
@@ -408,7 +411,7 @@ TEST(PairBatch, MatchesTheScalarLawInEveryInstructionSet) {
     for (int variant = 0; variant < 16; ++variant) {
         const bool tang = variant & 8, clamp = variant & 1;
         const RollingModel roll = RollingModel((variant >> 1) & 3);
-        for (const auto& kern : pair_batch_kernels(tang, roll, clamp)) {
+        for (const auto& kern : wall ? wall_batch_kernels(tang, roll, clamp) : pair_batch_kernels(tang, roll, clamp)) {
             PairBatch b;
             b.n = 45;  // not a multiple of any vector width
             struct Ref { ContactResult c; Vec3 h; double ov; Vec3 rh; };
@@ -417,22 +420,26 @@ TEST(PairBatch, MatchesTheScalarLawInEveryInstructionSet) {
             int sliding = 0;
             for (int l = 0; l < b.n; ++l) {
                 const PairConstants pc = make_pair_constants(l % 3 ? ma : mb, ma, Interaction{0.3 + 0.6 * pos(rng), 0.5, 0.05});
-                const double ri = 0.001 + 0.009 * pos(rng), rj = 0.001 + 0.009 * pos(rng);
+                const double ri = 0.001 + 0.009 * pos(rng), rj = wall ? 0.0 : 0.001 + 0.009 * pos(rng);
                 Vec3 n(u(rng), u(rng), u(rng));
                 n.normalize();
-                const double delta = (0.001 + 0.05 * pos(rng)) * std::min(ri, rj);
+                const double delta = (0.001 + 0.05 * pos(rng)) * (wall ? ri : std::min(ri, rj));
                 const Vec3 d = (ri + rj - delta) * n;
                 const double mi = 2460 * 4.18879 * ri * ri * ri, mj = 2460 * 4.18879 * rj * rj * rj;
                 const double Ii = 0.4 * mi * ri * ri, Ij = 0.4 * mj * rj * rj;
                 const Vec3 vrel(u(rng), u(rng), u(rng)), wi = 50 * Vec3(u(rng), u(rng), u(rng)),
-                           wj = (l % 5 == 0) ? wi : Vec3(50 * Vec3(u(rng), u(rng), u(rng)));
+                           wj = wall ? Vec3::Zero() : (l % 5 == 0) ? wi : Vec3(50 * Vec3(u(rng), u(rng), u(rng)));
                 // Springs from none to far beyond the Coulomb limit.
                 const Vec3 h = (l % 4 == 0) ? Vec3::Zero() : Vec3(std::pow(10.0, -7 + 4 * pos(rng)) * Vec3(u(rng), u(rng), u(rng)));
                 b.dx[l] = d.x(); b.dy[l] = d.y(); b.dz[l] = d.z(); b.d2[l] = d.squaredNorm();
-                b.ri[l] = ri; b.rj[l] = rj; b.mi[l] = mi; b.mj[l] = mj; b.ii[l] = 1 / Ii; b.ij[l] = 1 / Ij;
+                b.ri[l] = ri; b.mi[l] = mi; b.ii[l] = 1 / Ii;
+                // A wall lane leaves j's inputs as they were (the kernel must not read them).
+                if (!wall) { b.rj[l] = rj; b.mj[l] = mj; b.ij[l] = 1 / Ij; }
+                else { b.rj[l] = b.mj[l] = b.ij[l] = std::nan(""); }
                 b.vx[l] = vrel.x(); b.vy[l] = vrel.y(); b.vz[l] = vrel.z();
                 b.wix[l] = wi.x(); b.wiy[l] = wi.y(); b.wiz[l] = wi.z();
-                b.wjx[l] = wj.x(); b.wjy[l] = wj.y(); b.wjz[l] = wj.z();
+                if (!wall) { b.wjx[l] = wj.x(); b.wjy[l] = wj.y(); b.wjz[l] = wj.z(); }
+                else { b.wjx[l] = b.wjy[l] = b.wjz[l] = std::nan(""); }
                 b.hx[l] = h.x(); b.hy[l] = h.y(); b.hz[l] = h.z();
                 // Rolling springs from none to beyond the plastic limit (epsd).
                 const Vec3 rh = (l % 3 == 0) ? Vec3::Zero() : Vec3(std::pow(10.0, -8 + 5 * pos(rng)) * Vec3(u(rng), u(rng), u(rng)));
@@ -443,12 +450,13 @@ TEST(PairBatch, MatchesTheScalarLawInEveryInstructionSet) {
                 const double dist = d.norm();
                 ContactGeometry g{d / dist, ri + rj - dist, 0, 0};
                 g.li = ri - 0.5 * g.delta;
-                g.lj = rj - 0.5 * g.delta;
+                g.lj = wall ? 0.0 : rj - 0.5 * g.delta;
                 Vec3 hs = h, rhs = rh;
                 ContactResult c;
                 auto call = [&](auto T, auto R, auto C) {
                     c = hertz_mindlin<decltype(T)::value, decltype(R)::value, decltype(C)::value>(
-                        pc, g, ri * rj / (ri + rj), mi * mj / (mi + mj), vrel, wi, wj, ri, rj, Ii, Ij, &hs, &rhs, dt);
+                        pc, g, wall ? ri : ri * rj / (ri + rj), wall ? mi : mi * mj / (mi + mj), vrel, wi, wj, ri, rj, Ii,
+                        wall ? 0.0 : Ij, &hs, &rhs, dt);
                 };
                 using F = std::false_type;
                 using Tr = std::true_type;
@@ -463,23 +471,23 @@ TEST(PairBatch, MatchesTheScalarLawInEveryInstructionSet) {
                 if (tang) { if (clamp) with_roll(Tr{}, Tr{}); else with_roll(Tr{}, F{}); }
                 else { if (clamp) with_roll(F{}, Tr{}); else with_roll(F{}, F{}); }
                 if (tang && (c.force + c.fn * g.n).norm() >= 0.999999 * pc.mu_s * std::abs(c.fn)) ++sliding;
-                ref[l] = {c, hs, g.delta / std::min(ri, rj), rhs};
+                ref[l] = {c, hs, g.delta / (wall ? ri : std::min(ri, rj)), rhs};
             }
             kern.fn(b, dt);
             for (int l = 0; l < b.n; ++l) {
-                SCOPED_TRACE(std::string(kern.isa) + " variant " + std::to_string(variant) + " lane " + std::to_string(l));
+                SCOPED_TRACE(std::string(kern.isa) + (wall ? " wall" : " pair") + " variant " + std::to_string(variant) + " lane " + std::to_string(l));
                 const auto& r = ref[l];
                 const double fs = r.c.force.norm() + 1e-30, ts = r.c.torque_i.norm() + r.c.torque_j.norm() + 1e-30;
                 EXPECT_LT((Vec3(b.fx[l], b.fy[l], b.fz[l]) - r.c.force).norm(), 1e-9 * fs);
                 EXPECT_LT((Vec3(b.tix[l], b.tiy[l], b.tiz[l]) - r.c.torque_i).norm(), 1e-9 * ts);
-                EXPECT_LT((Vec3(b.tjx[l], b.tjy[l], b.tjz[l]) - r.c.torque_j).norm(), 1e-9 * ts);
+                if (!wall) EXPECT_LT((Vec3(b.tjx[l], b.tjy[l], b.tjz[l]) - r.c.torque_j).norm(), 1e-9 * ts);
                 if (tang) {
                     EXPECT_LT((Vec3(b.hx[l], b.hy[l], b.hz[l]) - r.h).norm(), 1e-9 * (r.h.norm() + 1e-30));
                 }
                 if (roll == RollingModel::epsd) {
                     EXPECT_LT((Vec3(b.rhx[l], b.rhy[l], b.rhz[l]) - r.rh).norm(), 1e-9 * (r.rh.norm() + 1e-30));
                 }
-                EXPECT_NEAR(b.delta[l] / std::min(b.ri[l], b.rj[l]), r.ov, 1e-12);
+                EXPECT_NEAR(b.delta[l] / (wall ? b.ri[l] : std::min(b.ri[l], b.rj[l])), r.ov, 1e-12);
             }
             // The sample covers both sides of the Coulomb limit.
             if (tang) {
@@ -489,6 +497,13 @@ TEST(PairBatch, MatchesTheScalarLawInEveryInstructionSet) {
         }
     }
 }
+}  // namespace
+
+TEST(PairBatch, MatchesTheScalarLawInEveryInstructionSet) { check_batch_against_scalar(false); }
+
+// The wall stage's lanes (sim/wall_stage.cpp): the same law with r* = R_i, m* = m_i, the contact
+// point on the wall and j's inputs NaN (so that a lane reading them fails).
+TEST(WallBatch, MatchesTheScalarWallLawInEveryInstructionSet) { check_batch_against_scalar(true); }
 
 // The AVX-512 stages of the SIMD layer (simd/stages.h: pack, gather, store, drift, kick)
 // against their scalar twins: a polydisperse bed raining into a box, two materials (per-lane

@@ -154,7 +154,7 @@ void HopperRun::close_outlet() {
     bool any = false;
     for (std::size_t i = 0; i < p.size(); ++i) {
         const Vec3& x = p.x[i];
-        if (x.z() < p.radius[i] && std::hypot(x.x(), x.y()) < r0 + p.radius[i]) {
+        if (x.z() < p.radius[i] && std::sqrt(x.x() * x.x() + x.y() * x.y()) < r0 + p.radius[i]) {
             keep[i] = 0;
             any = true;
             mass_out_ += p.mass[i];
@@ -222,7 +222,7 @@ void HopperRun::remove_out() {
     };
     for (std::size_t i = 0; i < p.size(); ++i) {
         const Vec3& x = p.x[i];
-        const double rho = std::hypot(x.x(), x.y());
+        const double rho = std::sqrt(x.x() * x.x() + x.y() * x.y());  // not hypot: no overflow here, and a fifth of its cost
         if (x.z() < -dis_.remove_below) {
             // Below the outlet plane a particle can only have come through the outlet.
             keep[i] = 0;

@@ -69,7 +69,7 @@ Energies Simulation::energies() const {
         if (delta <= 0) return;
         const auto& pc = pp_[p_.material[i] * nm + p_.material[j]];
         const double reff = p_.radius[i] * p_.radius[j] / rs;
-        e.elastic += (8.0 / 15.0) * pc.y_star * std::sqrt(reff) * std::pow(delta, 2.5);
+        e.elastic += (8.0 / 15.0) * pc.y_star * std::sqrt(reff) * (delta * delta * std::sqrt(delta));  // delta^2.5 without pow
         if (hist) e.elastic += 0.5 * 8.0 * pc.g_star * std::sqrt(reff * delta) * hist->squaredNorm();
         // The rolling spring (RollingModel::epsd): |M|^2 / (2 k_r), k_r = k_t r*^2.
         if (rhist) e.elastic += 0.5 * rhist->squaredNorm() / (8.0 * pc.g_star * std::sqrt(reff * delta) * reff * reff);
@@ -88,7 +88,7 @@ Energies Simulation::energies() const {
             const double delta = p_.radius[i] - std::sqrt(wp.dist2);
             if (delta <= 0) continue;
             const auto& pc = pw_[p_.material[i]];
-            e.elastic += (8.0 / 15.0) * pc.y_star * std::sqrt(p_.radius[i]) * std::pow(delta, 2.5);
+            e.elastic += (8.0 / 15.0) * pc.y_star * std::sqrt(p_.radius[i]) * (delta * delta * std::sqrt(delta));
             if (!wlist_.hist.empty())
                 e.elastic += 0.5 * 8.0 * pc.g_star * std::sqrt(p_.radius[i] * delta) * wlist_.hist[k].squaredNorm();
             if (!wlist_.rhist.empty()) {

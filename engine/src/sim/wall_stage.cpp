@@ -1,8 +1,10 @@
 // The wall_contacts stage: each particle of a row block against the walls of its wall list
-// (the scalar Hertz-Mindlin law of contact_law.h), compiled for the parts the scene uses.
+// (the Hertz-Mindlin law of contact_law.h, evaluated in batches by the contact kernel of
+// simd/batch.h), compiled for the parts the scene uses.
 #include "hopper/simulation.h"
 
 #include "sim/workspace.h"
+#include "simd/batch.h"
 
 #include <cmath>
 #include <cstdint>
@@ -24,12 +26,40 @@ inline void zero_spring(Vec3& h) {
 
 template <bool Tang, RollingModel Roll, bool Rec, bool Clamp>
 void Simulation::wall_contacts(std::size_t b, std::size_t e, int tid) {
+    // The closest points one entry after another (a mesh's shared edge counted once), the
+    // touching ones into a batch of lanes for the contact kernel (simd/batch.h, Wall = true:
+    // 8 contacts per instruction instead of one long chain of square roots and divisions each),
+    // its forces added to each particle in the entries' order.
     double maxov = 0;
     Index maxat = 0;
     std::size_t ncont = 0;
     const double dt = model_.dt;
     const Index* WOFF = wlist_.offset.data();
     const bool ledger = ledger_.on;
+    simd::PairBatch& B = *ws_->batch[std::size_t(tid)];  // the pair stage is done with it
+    const simd::PairBatchFn kernel = ws_->wall_kernel;
+    B.n = 0;
+    auto flush = [&] {
+        // Whole vectors, as the pair stage's (a contact's forces do not depend on where in a
+        // batch it lands; the lanes past n hold earlier inputs, their results are not read).
+        const int n = B.n;
+        B.n = (n + 7) & ~7;
+        kernel(B, dt);
+        B.n = n;
+        for (int l = 0; l < B.n; ++l) {
+            const std::size_t i = B.i[l], k = B.k[l];
+            const Vec3 f(B.fx[l], B.fy[l], B.fz[l]);
+            p_.f[i] += f;
+            p_.t[i] += Vec3(B.tix[l], B.tiy[l], B.tiz[l]);
+            if constexpr (Rec) p_.force_sum[i] += f.norm();
+            if constexpr (Tang) wlist_.hist[k] = Vec3(B.hx[l], B.hy[l], B.hz[l]);
+            if constexpr (Roll == RollingModel::epsd) wlist_.rhist[k] = Vec3(B.rhx[l], B.rhy[l], B.rhz[l]);
+            const double ov = B.delta[l] / B.ri[l];
+            if (ov > maxov) { maxov = ov; maxat = Index(i); }
+        }
+        ncont += std::size_t(B.n);
+        B.n = 0;
+    };
     for (std::size_t i = b; i < e; ++i) {
         if (WOFF[i] == WOFF[i + 1]) continue;  // most particles are nowhere near a wall
         const double ri = p_.radius[i];
@@ -58,27 +88,32 @@ void Simulation::wall_contacts(std::size_t b, std::size_t e, int tid) {
                 }
                 if (nused < 8) { used[nused] = wp.point; used_wall[nused] = wlist_.wall[k]; ++nused; }
             }
-            const double dist = std::sqrt(wp.dist2);
-            ContactGeometry geo;
-            geo.n = (wp.point - p_.x[i]) / dist;
-            geo.delta = ri - dist;
-            geo.li = ri - 0.5 * geo.delta;
-            geo.lj = 0;
-            Vec3 dummy, rdummy;
-            Vec3* hist = &dummy;
-            if constexpr (Tang) hist = &wlist_.hist[k];
-            Vec3* rhist = &rdummy;
-            if constexpr (Roll == RollingModel::epsd) rhist = &wlist_.rhist[k];
             if (ledger) ws_->wall_touched[k] = 1;  // the energy ledger's pass looks at it after the kick
-            const auto c = hertz_mindlin<Tang, Roll, Clamp>(pw_[p_.material[i]], geo, ri, p_.mass[i], p_.v[i], p_.w[i],
-                                                            Vec3::Zero(), ri, 0.0, p_.inertia[i], 0.0, hist, rhist, dt);
-            p_.f[i] += c.force;
-            p_.t[i] += c.torque_i;
-            if constexpr (Rec) p_.force_sum[i] += c.force.norm();
-            if (geo.delta / ri > maxov) { maxov = geo.delta / ri; maxat = Index(i); }
-            ++ncont;
+            const int l = B.n++;
+            const Vec3 d = wp.point - p_.x[i];
+            const Vec3& v = p_.v[i];
+            const Vec3& w = p_.w[i];
+            B.i[l] = std::uint32_t(i);
+            B.k[l] = std::uint32_t(k);
+            B.dx[l] = d.x(); B.dy[l] = d.y(); B.dz[l] = d.z(); B.d2[l] = wp.dist2;
+            B.ri[l] = ri; B.mi[l] = p_.mass[i]; B.ii[l] = p_.inv_inertia[i];
+            B.vx[l] = v.x(); B.vy[l] = v.y(); B.vz[l] = v.z();
+            B.wix[l] = w.x(); B.wiy[l] = w.y(); B.wiz[l] = w.z();
+            if constexpr (Tang) {
+                const Vec3& h = wlist_.hist[k];
+                B.hx[l] = h.x(); B.hy[l] = h.y(); B.hz[l] = h.z();
+            }
+            if constexpr (Roll == RollingModel::epsd) {
+                const Vec3& h = wlist_.rhist[k];
+                B.rhx[l] = h.x(); B.rhy[l] = h.y(); B.rhz[l] = h.z();
+            }
+            const PairConstants& pc = pw_[p_.material[i]];
+            B.ys[l] = pc.y_star; B.gs[l] = pc.g_star; B.damp[l] = pc.damp;
+            B.mus[l] = pc.mu_s; B.mur[l] = pc.mu_r; B.ton[l] = pc.t_over_n; B.etr[l] = pc.eta_r;
+            if (B.n == simd::PairBatch::kLanes) flush();
         }
     }
+    if (B.n > 0) flush();
     if (maxov > ws_->max_overlap[tid]) {
         ws_->max_overlap[tid] = maxov;
         ws_->max_overlap_at[tid] = maxat;

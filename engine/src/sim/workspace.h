@@ -100,6 +100,7 @@ struct Simulation::PairPassArgs {
 struct Simulation::Workspace {
     // Chosen by setup_constants() for the parts the scene uses.
     simd::PairBatchFn kernel = nullptr;            ///< the contact kernel (Tang, Roll, Clamp)
+    simd::PairBatchFn wall_kernel = nullptr;       ///< its particle-wall build (the wall stage)
     const simd::Stages* stages = nullptr;          ///< AVX-512 stages or scalar twins (Model::vector_pack)
     simd::PairPackFn pack = nullptr;               ///< stages->pack; pack_scalar with a periodic axis
     void (Simulation::*walls)(std::size_t, std::size_t, int) = nullptr;  ///< wall_contacts<...>

@@ -49,7 +49,11 @@ struct alignas(64) PairBatch {
 /// model (contact_law.h); Clamp: total normal force clamped at zero.
 using PairBatchFn = void (*)(PairBatch& b, double dt);
 
-template <bool Tang, RollingModel Roll, bool Clamp>
+/// Wall: the lanes are particle-wall contacts (the wall stage, sim/wall_stage.cpp), the law of
+/// hertz_mindlin with the wall as an infinitely large, heavy body at rest: d = the wall's
+/// closest point - x_i, r* = R_i, m* = m_i, the contact point on the wall (l_j = 0), no spin of
+/// j; rj, mj, ij and wj are not read, and the torques on j are not written.
+template <bool Tang, RollingModel Roll, bool Clamp, bool Wall = false>
 [[gnu::always_inline]] inline void pair_batch_body(PairBatch& b, double dt) {
     const int n = b.n;
     constexpr double kTiny = 1e-300;
@@ -60,10 +64,10 @@ template <bool Tang, RollingModel Roll, bool Clamp>
         const double dist = std::sqrt(b.d2[l]);
         const double inv = 1.0 / dist;
         const double nx = b.dx[l] * inv, ny = b.dy[l] * inv, nz = b.dz[l] * inv;
-        const double ri = b.ri[l], rj = b.rj[l], rs = ri + rj;
+        const double ri = b.ri[l], rj = Wall ? 0.0 : b.rj[l], rs = ri + rj;
         const double delta = rs - dist;
-        const double reff = ri * rj / rs;
-        const double meff = b.mi[l] * b.mj[l] / (b.mi[l] + b.mj[l]);
+        const double reff = Wall ? ri : ri * rj / rs;
+        const double meff = Wall ? b.mi[l] : b.mi[l] * b.mj[l] / (b.mi[l] + b.mj[l]);
         const double sqrt_rd = std::sqrt(reff * delta);
         const double ys = b.ys[l];
         const double fn_el = (4.0 / 3.0) * ys * sqrt_rd * delta;
@@ -77,9 +81,9 @@ template <bool Tang, RollingModel Roll, bool Clamp>
         double fx = -fn * nx, fy = -fn * ny, fz = -fn * nz;
         double tix = 0, tiy = 0, tiz = 0, tjx = 0, tjy = 0, tjz = 0;
         const double wix = b.wix[l], wiy = b.wiy[l], wiz = b.wiz[l];
-        const double wjx = b.wjx[l], wjy = b.wjy[l], wjz = b.wjz[l];
+        const double wjx = Wall ? 0.0 : b.wjx[l], wjy = Wall ? 0.0 : b.wjy[l], wjz = Wall ? 0.0 : b.wjz[l];
         if constexpr (Tang) {
-            const double li = ri - 0.5 * delta, lj = rj - 0.5 * delta;
+            const double li = ri - 0.5 * delta, lj = Wall ? 0.0 : rj - 0.5 * delta;
             // vc = vrel + (li wi + lj wj) x n; vt = vc - (vc.n) n
             const double ax = li * wix + lj * wjx, ay = li * wiy + lj * wjy, az = li * wiz + lj * wjz;
             const double cx = vx + (ay * nz - az * ny);
@@ -125,7 +129,7 @@ template <bool Tang, RollingModel Roll, bool Clamp>
             const double wn = std::sqrt(rx * rx + ry * ry + rz * rz);
             const double mur = b.mur[l];
             const double mi = mur * fn_abs * ri, mj = mur * fn_abs * rj;
-            const double rate = dt * (mi * b.ii[l] + mj * b.ij[l]);
+            const double rate = Wall ? dt * (mi * b.ii[l]) : dt * (mi * b.ii[l] + mj * b.ij[l]);
             const bool on = (wn > 0) & (mur > 0);
             // scale / wn with scale = min(1, wn / rate): one division, 1 / max(rate, wn).
             const double big = std::max(rate, wn);
@@ -141,7 +145,7 @@ template <bool Tang, RollingModel Roll, bool Clamp>
             const double wni = std::sqrt(wix * wix + wiy * wiy + wiz * wiz);
             const double wnj = std::sqrt(wjx * wjx + wjy * wjy + wjz * wjz);
             const double ai_r = 1.0 / std::max(std::max(dt * mi * b.ii[l], wni), kTiny);
-            const double aj_r = 1.0 / std::max(std::max(dt * mj * b.ij[l], wnj), kTiny);
+            const double aj_r = Wall ? 0.0 : 1.0 / std::max(std::max(dt * mj * b.ij[l], wnj), kTiny);
             const double ai = (wni > 0) & (mur > 0) ? ai_r : 0.0;
             const double aj = (wnj > 0) & (mur > 0) ? aj_r : 0.0;
             tix -= ai * mi * wix; tiy -= ai * mi * wiy; tiz -= ai * mi * wiz;
@@ -162,7 +166,7 @@ template <bool Tang, RollingModel Roll, bool Clamp>
             mx *= cap; my *= cap; mz *= cap;
             b.rhx[l] = mx; b.rhy[l] = my; b.rhz[l] = mz;
             // The dashpot while the spring is elastic: C_r = 2 eta_r sqrt(I_r k_r), I' = 3.5 I.
-            const double inv_ir = b.ii[l] / 3.5 + b.ij[l] / 3.5;
+            const double inv_ir = Wall ? b.ii[l] / 3.5 : b.ii[l] / 3.5 + b.ij[l] / 3.5;
             const double kr = 8.0 * b.gs[l] * sqrt_rd * reff * reff;
             const double cr_r = 2.0 * b.etr[l] * std::sqrt(kr / inv_ir);
             const double cr = plastic ? 0.0 : cr_r;
@@ -172,7 +176,7 @@ template <bool Tang, RollingModel Roll, bool Clamp>
         }
         b.fx[l] = fx; b.fy[l] = fy; b.fz[l] = fz;
         b.tix[l] = tix; b.tiy[l] = tiy; b.tiz[l] = tiz;
-        b.tjx[l] = tjx; b.tjy[l] = tjy; b.tjz[l] = tjz;
+        if constexpr (!Wall) { b.tjx[l] = tjx; b.tjy[l] = tjy; b.tjz[l] = tjz; }
         b.delta[l] = delta;
     }
 }
@@ -187,5 +191,8 @@ struct NamedPairBatchFn {
     PairBatchFn fn;
 };
 std::vector<NamedPairBatchFn> pair_batch_kernels(bool tang, RollingModel roll, bool clamp);
+/// The same for particle-wall lanes (pair_batch_body<..., Wall = true>).
+PairBatchFn wall_batch_kernel(bool tang, RollingModel roll, bool clamp);
+std::vector<NamedPairBatchFn> wall_batch_kernels(bool tang, RollingModel roll, bool clamp);
 
 }  // namespace hopper::simd

@@ -1,4 +1,4 @@
-// The contact kernel of batch.h compiled for three instruction sets, the best one the CPU
+// The contact kernels of batch.h (particle pairs, particle-wall lanes) compiled for three instruction sets, the best one the CPU
 // allows (cpu.h) picked at run time.
 //
 // This is the one translation unit of the engine compiled without -ffp-contract=off: GCC may
@@ -12,37 +12,38 @@ namespace hopper::simd {
 
 namespace {
 
-template <bool T, RollingModel R, bool C>
-void batch_baseline(PairBatch& b, double dt) { pair_batch_body<T, R, C>(b, dt); }
+// W: the particle-wall build (pair_batch_body's Wall).
+template <bool T, RollingModel R, bool C, bool W>
+void batch_baseline(PairBatch& b, double dt) { pair_batch_body<T, R, C, W>(b, dt); }
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
 #define HOPPER_X86_DISPATCH 1
 // The same body, compiled for AVX2+FMA and for AVX-512 (GCC inlines the always_inline body
 // into a function whose instruction set is a superset of its own).
-template <bool T, RollingModel R, bool C>
-__attribute__((target("avx2,fma"))) void batch_avx2(PairBatch& b, double dt) { pair_batch_body<T, R, C>(b, dt); }
-template <bool T, RollingModel R, bool C>
+template <bool T, RollingModel R, bool C, bool W>
+__attribute__((target("avx2,fma"))) void batch_avx2(PairBatch& b, double dt) { pair_batch_body<T, R, C, W>(b, dt); }
+template <bool T, RollingModel R, bool C, bool W>
 __attribute__((target("avx512f,avx512dq,avx512vl,avx2,fma"))) void batch_avx512(PairBatch& b, double dt) {
-    pair_batch_body<T, R, C>(b, dt);
+    pair_batch_body<T, R, C, W>(b, dt);
 }
 #endif
 
 constexpr RollingModel R0 = RollingModel::none, R1 = RollingModel::relative, R2 = RollingModel::own_spin,
                        R3 = RollingModel::epsd;
-#define HOP_ROW(fn, t) &fn<t, R0, 0>, &fn<t, R0, 1>, &fn<t, R1, 0>, &fn<t, R1, 1>, &fn<t, R2, 0>, &fn<t, R2, 1>, &fn<t, R3, 0>, &fn<t, R3, 1>
-#define HOP_TABLE(fn) { HOP_ROW(fn, 0), HOP_ROW(fn, 1) }
+#define HOP_ROW(fn, t, w) &fn<t, R0, 0, w>, &fn<t, R0, 1, w>, &fn<t, R1, 0, w>, &fn<t, R1, 1, w>, &fn<t, R2, 0, w>, &fn<t, R2, 1, w>, &fn<t, R3, 0, w>, &fn<t, R3, 1, w>
+#define HOP_TABLE(fn, w) { HOP_ROW(fn, 0, w), HOP_ROW(fn, 1, w) }
 
 int parts_index(bool tang, RollingModel roll, bool clamp) { return (tang ? 8 : 0) + 2 * int(roll) + (clamp ? 1 : 0); }
 
-}  // namespace
-
-std::vector<NamedPairBatchFn> pair_batch_kernels(bool tang, RollingModel roll, bool clamp) {
+// Every build this CPU can run of the kernel for these parts, baseline first.
+template <bool W>
+std::vector<NamedPairBatchFn> builds(bool tang, RollingModel roll, bool clamp) {
     const int k = parts_index(tang, roll, clamp);
-    static constexpr PairBatchFn base[16] = HOP_TABLE(batch_baseline);
+    static constexpr PairBatchFn base[16] = HOP_TABLE(batch_baseline, W);
     std::vector<NamedPairBatchFn> out{{"baseline", base[k]}};
 #ifdef HOPPER_X86_DISPATCH
-    static constexpr PairBatchFn avx2[16] = HOP_TABLE(batch_avx2);
-    static constexpr PairBatchFn avx512[16] = HOP_TABLE(batch_avx512);
+    static constexpr PairBatchFn avx2[16] = HOP_TABLE(batch_avx2, W);
+    static constexpr PairBatchFn avx512[16] = HOP_TABLE(batch_avx512, W);
     const Isa isa = cpu_isa();
     if (isa == Isa::avx2 || isa == Isa::avx512) out.push_back({"avx2", avx2[k]});
     if (isa == Isa::avx512) out.push_back({"avx512", avx512[k]});
@@ -50,7 +51,12 @@ std::vector<NamedPairBatchFn> pair_batch_kernels(bool tang, RollingModel roll, b
     return out;
 }
 
+}  // namespace
+
+std::vector<NamedPairBatchFn> pair_batch_kernels(bool tang, RollingModel roll, bool clamp) { return builds<false>(tang, roll, clamp); }
+std::vector<NamedPairBatchFn> wall_batch_kernels(bool tang, RollingModel roll, bool clamp) { return builds<true>(tang, roll, clamp); }
 PairBatchFn pair_batch_kernel(bool tang, RollingModel roll, bool clamp) { return pair_batch_kernels(tang, roll, clamp).back().fn; }
+PairBatchFn wall_batch_kernel(bool tang, RollingModel roll, bool clamp) { return wall_batch_kernels(tang, roll, clamp).back().fn; }
 
 const char* pair_batch_isa() { return isa_name(cpu_isa()); }
 
