@@ -480,7 +480,9 @@ void check_batch_against_scalar(bool wall) {
                 const double fs = r.c.force.norm() + 1e-30, ts = r.c.torque_i.norm() + r.c.torque_j.norm() + 1e-30;
                 EXPECT_LT((Vec3(b.fx[l], b.fy[l], b.fz[l]) - r.c.force).norm(), 1e-9 * fs);
                 EXPECT_LT((Vec3(b.tix[l], b.tiy[l], b.tiz[l]) - r.c.torque_i).norm(), 1e-9 * ts);
-                if (!wall) EXPECT_LT((Vec3(b.tjx[l], b.tjy[l], b.tjz[l]) - r.c.torque_j).norm(), 1e-9 * ts);
+                if (!wall) {
+                    EXPECT_LT((Vec3(b.tjx[l], b.tjy[l], b.tjz[l]) - r.c.torque_j).norm(), 1e-9 * ts);
+                }
                 if (tang) {
                     EXPECT_LT((Vec3(b.hx[l], b.hy[l], b.hz[l]) - r.h).norm(), 1e-9 * (r.h.norm() + 1e-30));
                 }
