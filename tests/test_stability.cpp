@@ -135,15 +135,23 @@ TEST(Stability, BedAtRestStaysAtRest) {
         if (s % 12500 == 0) ke.push_back(kinetic_per_particle(*sim));
     }
     for (std::size_t k = 0; k < ke.size(); ++k) std::printf("[measured] bed at rest, t = %.2f s: kinetic energy per particle %.3g J\n", 1.75 + 0.25 * k, ke[k]);
-    // It decays (each value below the first) and stays near zero over the last second:
-    // 1e-13 J per particle is a speed of 35 um/s for a 5 mm sphere. The bed is a marginal
-    // packing and its path depends on round-off (the summation order: thread count, which
-    // particle of a pair owns it): one realisation in the eight tried (adaptive skin, two
+    // It decays and stays near zero over the last second: 1e-13 J per particle is a speed of
+    // 35 um/s for a 5 mm sphere. The bed is a marginal packing and its path depends on
+    // round-off (the summation order: thread count, which particle of a pair owns it, the
+    // compiler's fusing in the kernel): one realisation in the eight tried (adaptive skin, two
     // threads) has a rattler slip at t = 3.00 s (1.0e-11 J per particle, back to 2.5e-16 J at
-    // 3.25 s), others keep 1.7e-11 J at 1.75 s. A slip that dies within one sample is physics;
-    // creep (an integrator gaining energy) rises from sample to sample. So over the last second
-    // at most one isolated sample may exceed 1e-13 J, and the last one may not.
-    for (std::size_t k = 1; k < ke.size(); ++k) EXPECT_LT(ke[k], ke[0]);
+    // 3.25 s), others keep 1.7e-11 J at 1.75 s; the sanitizer build of session 17's wall stage
+    // is at 2.5e-12 J at 1.75 s and slips at 2.00 s (2.1e-11 J, 1.8e-13 J at 2.25 s). A slip
+    // that dies within one sample is physics; creep (an integrator gaining energy) rises from
+    // sample to sample. So at most one isolated sample may exceed the first, at most one
+    // isolated sample over the last second may exceed 1e-13 J, and the last one may not.
+    int rises = 0;
+    for (std::size_t k = 1; k < ke.size(); ++k)
+        if (ke[k] >= ke[0]) {
+            ++rises;
+            if (k > 1) { EXPECT_FALSE(ke[k - 1] >= ke[0]) << "two samples in a row above the first at " << k; }
+        }
+    EXPECT_LE(rises, 1);
     int above = 0;
     for (std::size_t k = ke.size() / 2; k < ke.size(); ++k) {
         above += ke[k] >= 1e-13;

@@ -1,5 +1,5 @@
-// The contact kernels of batch.h (particle pairs, particle-wall lanes) compiled for three instruction sets, the best one the CPU
-// allows (cpu.h) picked at run time.
+// The contact kernels of batch.h (particle pairs, and particle-wall lanes for the wall stage)
+// compiled for three instruction sets, the best one the CPU allows (cpu.h) picked at run time.
 //
 // This is the one translation unit of the engine compiled without -ffp-contract=off: GCC may
 // fuse multiplies and adds in the AVX2 and AVX-512 builds. Both the scalar and the AVX-512
