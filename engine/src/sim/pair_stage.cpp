@@ -186,18 +186,8 @@ void Simulation::pair_pass(const PairPassArgs& a) {
     if (fill_xr || fill_vw) {
         for_rows(N, [&](std::size_t b, std::size_t e, int) {
             for (std::size_t i = b; i < e; ++i) {
-                const Vec3& x = p_.x[i];
-                const Vec3& v = p_.v[i];
-                const Vec3& w = p_.w[i];
-                if (fill_xr) {
-                    double* q = xr + 4 * i;
-                    q[0] = x.x(); q[1] = x.y(); q[2] = x.z(); q[3] = p_.radius[i];
-                }
-                if (fill_vw) {
-                    double* q = vw + 8 * i;
-                    q[0] = v.x(); q[1] = v.y(); q[2] = v.z(); q[3] = p_.mass[i];
-                    q[4] = w.x(); q[5] = w.y(); q[6] = w.z(); q[7] = p_.inv_inertia[i];
-                }
+                if (fill_xr) simd::put_xr_row(xr + 4 * i, p_.x[i].data(), p_.radius[i]);
+                if (fill_vw) simd::put_vw_row(vw + 8 * i, p_.v[i].data(), p_.mass[i], p_.w[i].data(), p_.inv_inertia[i]);
             }
         });
         ws.xr_fresh = ws.xr_fresh || fill_xr;

@@ -27,15 +27,8 @@ std::size_t drift_scalar(const DriftArgs& a, std::size_t b, std::size_t e) {
             x[c] = x[c] + a.dt * v[c];
             dd[c] = x[c] - x0[c];
         }
-        if (a.xr) {
-            double* q = a.xr + 4 * i;
-            q[0] = x[0]; q[1] = x[1]; q[2] = x[2]; q[3] = a.r[i];
-        }
-        if (a.vw) {
-            double* q = a.vw + 8 * i;
-            q[0] = v[0]; q[1] = v[1]; q[2] = v[2]; q[3] = a.m[i];
-            q[4] = w[0]; q[5] = w[1]; q[6] = w[2]; q[7] = a.ii[i];
-        }
+        if (a.xr) put_xr_row(a.xr + 4 * i, x, a.r[i]);
+        if (a.vw) put_vw_row(a.vw + 8 * i, v, a.m[i], w, a.ii[i]);
         // Each particle against its own share of the skin (the adaptive skin) or skin/2.
         const double s2 = a.share ? a.share[i] * a.share[i] : a.trigger;
         if ((dd[0] * dd[0] + dd[1] * dd[1]) + dd[2] * dd[2] > s2) {

@@ -76,6 +76,15 @@ using PairGatherFn = void (*)(PairBatch& b, const BodySource& src);
 /// where none does).
 using PairStoreFn = double (*)(const PairBatch& b, double* hist, double* rhist, double maxov, int& at);
 
+/// One particle's row of the pack (x, y, z, r: Workspace::xr) and of the gather (vx, vy, vz, m,
+/// wx, wy, wz, 1/I: Workspace::vw), as the drift writes them (its AVX-512 stage: store_rows4,
+/// store_rows8) and the pair pass where the drift did not.
+inline void put_xr_row(double* q, const double* x, double r) { q[0] = x[0]; q[1] = x[1]; q[2] = x[2]; q[3] = r; }
+inline void put_vw_row(double* q, const double* v, double m, const double* w, double ii) {
+    q[0] = v[0]; q[1] = v[1]; q[2] = v[2]; q[3] = m;
+    q[4] = w[0]; q[5] = w[1]; q[6] = w[2]; q[7] = ii;
+}
+
 /// Drift of the particles [b, e): v += dt/2 f/m, w += dt/2 t/I, f = t = 0, x += dt v (and,
 /// with xr, the rows x, y, z, r of the new positions and the radii r for the pack; with vw,
 /// the rows vx, vy, vz, m, wx, wy, wz, 1/I of the new velocities for the gather); returns
