@@ -185,6 +185,9 @@ TEST(Neighbor, GridOrderIsTheStableCellOrder) {
         std::iota(ref.begin(), ref.end(), hopper::Index(0));
         std::stable_sort(ref.begin(), ref.end(), [&](hopper::Index a, hopper::Index b) { return key(a) < key(b); });
         EXPECT_EQ(order, ref) << "spread " << spread;
+        // The grid's bounds and cells found by two threads (per block, joined): the same order.
+        hopper::ThreadPool two(2);
+        EXPECT_EQ(hopper::grid_order(p, dom, skin, nullptr, &two), ref) << "spread " << spread;
         // In that order: the same pairs, found as contiguous ranges.
         hopper::Particles q = p;
         q.permute(order);

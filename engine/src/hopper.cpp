@@ -194,7 +194,7 @@ void HopperRun::sample() {
     s.mass = mass_out_;
     s.count = count_out_;
     s.remaining = sim_->particles().size();
-    s.kinetic = sim_->energies().kinetic();
+    s.kinetic = sim_->kinetic_energy();
     series_.push_back(s);
 }
 

@@ -46,15 +46,34 @@ double median_of(std::vector<double> r) {
 // that would give too many cells), the cell order of grid_axes(), and the particles sorted
 // into cells (stable: ascending index inside each cell). Throws where a periodic length is too
 // short for the largest particle.
-Grid make_grid(const Particles& p, const Domain& dom, const std::vector<double>& ext_r) {
+Grid make_grid(const Particles& p, const Domain& dom, const std::vector<double>& ext_r, ThreadPool* pool) {
     const std::size_t N = p.size();
     const Vec3 L = dom.length();
+    // The bounds and the largest extended radius, per thread block, then joined (a minimum
+    // and a maximum are exact in any order: the same grid for any thread count).
+    const int T = pool && !pool->serial(N) ? pool->size() : 1;
+    std::vector<double> emax_t(std::size_t(T), 0.0);
+    std::vector<Vec3> lo_t(std::size_t(T), p.x[0]), hi_t(std::size_t(T), p.x[0]);
+    auto bounds = [&](std::size_t b, std::size_t e, int tid) {
+        double em = 0;
+        Vec3 l = p.x[b], h = p.x[b];
+        for (std::size_t i = b; i < e; ++i) {
+            em = std::max(em, ext_r[i]);
+            l = l.cwiseMin(p.x[i]);
+            h = h.cwiseMax(p.x[i]);
+        }
+        emax_t[std::size_t(tid)] = em;
+        lo_t[std::size_t(tid)] = l;
+        hi_t[std::size_t(tid)] = h;
+    };
+    if (T > 1) pool->parallel_for(N, bounds);
+    else bounds(0, N, 0);
     double emax = 0;
     Vec3 lo = p.x[0], hi = p.x[0];
-    for (std::size_t i = 0; i < N; ++i) {
-        emax = std::max(emax, ext_r[i]);
-        lo = lo.cwiseMin(p.x[i]);
-        hi = hi.cwiseMax(p.x[i]);
+    for (int t = 0; t < T; ++t) {
+        emax = std::max(emax, emax_t[std::size_t(t)]);
+        lo = lo.cwiseMin(lo_t[std::size_t(t)]);
+        hi = hi.cwiseMax(hi_t[std::size_t(t)]);
     }
     Grid g;
     double c = 2.0 * median_of(ext_r);
@@ -95,14 +114,19 @@ Grid make_grid(const Particles& p, const Domain& dom, const std::vector<double>&
     g.cell_size = c;
 
     // Counting sort into cells (stable: ascending particle index inside each cell).
+    // Each particle's cell (in parallel: the floors and clamps are most of the work), then
+    // the counts.
     std::vector<Index> cell_of(N);
+    auto cells = [&](std::size_t b, std::size_t e, int) {
+        for (std::size_t i = b; i < e; ++i) {
+            const auto& x = p.x[i];
+            cell_of[i] = Index(g.index(g.coord(x[A0], A0), g.coord(x[A1], A1), g.coord(x[A2], A2)));
+        }
+    };
+    if (T > 1) pool->parallel_for(N, cells);
+    else cells(0, N, 0);
     g.start.assign(ncell + 1, 0);
-    for (std::size_t i = 0; i < N; ++i) {
-        const auto& x = p.x[i];
-        const std::size_t ci = g.index(g.coord(x[A0], A0), g.coord(x[A1], A1), g.coord(x[A2], A2));
-        cell_of[i] = Index(ci);
-        ++g.start[ci + 1];
-    }
+    for (std::size_t i = 0; i < N; ++i) ++g.start[cell_of[i] + 1];
     for (std::size_t k = 0; k < ncell; ++k) g.start[k + 1] += g.start[k];
     g.items.resize(N);
     {
@@ -122,9 +146,9 @@ std::vector<double> extended_radii(const Particles& p, double skin, const double
 
 }  // namespace
 
-std::vector<Index> grid_order(const Particles& p, const Domain& dom, double skin, const double* share) {
+std::vector<Index> grid_order(const Particles& p, const Domain& dom, double skin, const double* share, ThreadPool* pool) {
     if (p.size() == 0) return {};
-    return make_grid(p, dom, extended_radii(p, skin, share)).items;
+    return make_grid(p, dom, extended_radii(p, skin, share), pool).items;
 }
 
 namespace {
@@ -261,7 +285,7 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
     const bool periodic = dom.any_periodic();
     const Vec3 L = dom.length();
     const std::vector<double> ext_r = extended_radii(p, skin, share);
-    const Grid g = make_grid(p, dom, ext_r);
+    const Grid g = make_grid(p, dom, ext_r, &pool);
     const int A0 = g.ax[0], A1 = g.ax[1], A2 = g.ax[2];
     stats.cells = g.ncell;
     stats.cell_size = g.cell_size;

@@ -115,7 +115,8 @@ std::array<int, 3> grid_axes(const Particles& p);
 /// build for them (major axis of grid_axes(), then the middle, then the run axis; ascending
 /// index inside a cell), for memory locality: new index k holds old particle order[k].
 /// Particles in this order make build_pair_list() scan contiguous ranges of particles
-/// (NeighborStats::in_cell_order). Deterministic.
-std::vector<Index> grid_order(const Particles& p, const Domain& dom, double skin, const double* share = nullptr);
+/// (NeighborStats::in_cell_order). Deterministic, the same for any pool (null: this thread).
+std::vector<Index> grid_order(const Particles& p, const Domain& dom, double skin, const double* share = nullptr,
+                              ThreadPool* pool = nullptr);
 
 }  // namespace hopper

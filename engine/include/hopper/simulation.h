@@ -174,6 +174,9 @@ public:
     std::size_t contacts() const { return n_contacts_; }
 
     Energies energies() const;
+    /// The kinetic energy alone (energies().kinetic(), the same bits), without the pass over the
+    /// contact lists (unit: J).
+    double kinetic_energy() const;
     /// The energy ledger (Model::energy_ledger; on false where the model does not keep one).
     const EnergyLedger& energy_ledger() const { return ledger_; }
     /// Starts the ledger afresh from the present state where the model keeps one (HopperRun: at

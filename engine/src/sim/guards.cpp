@@ -50,6 +50,15 @@ void Simulation::check_energy() {
     e_low_ = std::min(e_low_, total);
 }
 
+double Simulation::kinetic_energy() const {
+    Energies e;
+    for (std::size_t i = 0; i < p_.size(); ++i) {
+        e.kinetic_translational += 0.5 * p_.mass[i] * p_.v[i].squaredNorm();
+        e.kinetic_rotational += 0.5 * p_.inertia[i] * p_.w[i].squaredNorm();
+    }
+    return e.kinetic();
+}
+
 Energies Simulation::energies() const {
     Energies e;
     const std::size_t N = p_.size();

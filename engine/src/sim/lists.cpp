@@ -67,7 +67,7 @@ void Simulation::list_rebuild(const std::vector<std::int64_t>& new_to_old) {
         // The grid's own cell order: the search then scans contiguous ranges of particles.
         // Each thread writes the rows it owns in the force passes (the blocks of the last
         // build: close enough, the lists change little between builds).
-        const auto order = grid_order(p_, dom, skin_, share);
+        const auto order = grid_order(p_, dom, skin_, share, pool_.get());
         permute_particles(order);
         if (share) share = share_.data();  // the shares were permuted too (another buffer)
         composed.resize(N);
@@ -163,17 +163,38 @@ void Simulation::lists_update() {
     update_movers(movers);
 }
 
-void ReferenceGrid::build(const std::vector<Vec3>& x, const std::vector<double>& radius, const std::vector<double>& share) {
+void ReferenceGrid::build(const std::vector<Vec3>& x, const std::vector<double>& radius, const std::vector<double>& share,
+                          ThreadPool* pool) {
     // Cells of twice the largest extended radius: a mover's partners lie in the 3 x 3 x 3 cells
     // around it (fewer, larger cells where a few particles span a large box).
     const std::size_t N = x.size();
+    const int T = pool && !pool->serial(N) ? pool->size() : 1;
+    auto each = [&](auto&& fn) {
+        if (T > 1) pool->parallel_for(N, fn);
+        else fn(std::size_t(0), N, 0);
+    };
+    // The bounds and the largest extended radius per block, then joined (exact in any order).
+    std::vector<Vec3> lo_t(std::size_t(T), N ? x[0] : Vec3::Zero()), hi_t = lo_t;
+    std::vector<double> em_t(std::size_t(T), 0.0);
+    each([&](std::size_t b, std::size_t e, int tid) {
+        Vec3 l = x[b], h = x[b];
+        double em = 0;
+        for (std::size_t i = b; i < e; ++i) {
+            l = l.cwiseMin(x[i]);
+            h = h.cwiseMax(x[i]);
+            em = std::max(em, radius[i] + share[i]);
+        }
+        lo_t[std::size_t(tid)] = l;
+        hi_t[std::size_t(tid)] = h;
+        em_t[std::size_t(tid)] = em;
+    });
     Vec3 hi = N ? x[0] : Vec3::Zero();
     lo = hi;
     emax = 0;
-    for (std::size_t i = 0; i < N; ++i) {
-        lo = lo.cwiseMin(x[i]);
-        hi = hi.cwiseMax(x[i]);
-        emax = std::max(emax, radius[i] + share[i]);
+    for (int t = 0; t < T && N; ++t) {
+        lo = lo.cwiseMin(lo_t[std::size_t(t)]);
+        hi = hi.cwiseMax(hi_t[std::size_t(t)]);
+        emax = std::max(emax, em_t[std::size_t(t)]);
     }
     cell = std::max(2 * emax, 1e-9);
     const Vec3 ext = hi - lo;
@@ -183,11 +204,11 @@ void ReferenceGrid::build(const std::vector<Vec3>& x, const std::vector<double>&
     for (int a = 0; a < 3; ++a) n[a] = int(std::floor(ext[a] / cell)) + 1;
     const std::size_t ncell = std::size_t(n[0]) * std::size_t(n[1]) * std::size_t(n[2]);
     std::vector<Index> cells(N);
+    each([&](std::size_t b, std::size_t e, int) {
+        for (std::size_t i = b; i < e; ++i) cells[i] = cell_of(x[i]);
+    });
     start.assign(ncell + 1, 0);
-    for (std::size_t i = 0; i < N; ++i) {
-        cells[i] = cell_of(x[i]);
-        ++start[cells[i] + 1];
-    }
+    for (std::size_t i = 0; i < N; ++i) ++start[cells[i] + 1];
     for (std::size_t k = 0; k < ncell; ++k) start[k + 1] += start[k];
     items.resize(N);
     std::vector<Index> fill(start.begin(), start.end() - 1);
@@ -199,9 +220,9 @@ void ReferenceGrid::build(const std::vector<Vec3>& x, const std::vector<double>&
 }
 
 void ReferenceGrid::relist(const std::vector<Index>& changed, const std::vector<Vec3>& x, const std::vector<double>& radius,
-                           const std::vector<double>& share) {
+                           const std::vector<double>& share, ThreadPool* pool) {
     if (16 * (apart.size() + changed.size()) > items.size()) {
-        build(x, radius, share);
+        build(x, radius, share, pool);
         return;
     }
     for (Index k : changed) {
@@ -231,8 +252,8 @@ void Simulation::update_movers(const std::vector<Index>& movers) {
         share_[k] = fresh_share(k);
     }
     ReferenceGrid& g = ws.ref_grid;
-    if (!g.valid) g.build(x_at_build_, p_.radius, share_);
-    else g.relist(movers, x_at_build_, p_.radius, share_);
+    if (!g.valid) g.build(x_at_build_, p_.radius, share_, pool_.get());
+    else g.relist(movers, x_at_build_, p_.radius, share_, pool_.get());
     auto listed = [&](Index a, Index b) {
         for (Index q = pairs_.offset[a]; q < pairs_.offset[a + 1]; ++q)
             if (pairs_.j[q] == b) return true;

@@ -37,11 +37,13 @@ struct ReferenceGrid {
     std::vector<Index> filed;                   ///< per particle: its cell in apart (where moved)
     std::vector<std::pair<Index, Index>> apart; ///< (cell, particle) of those, each once, sorted
 
-    void build(const std::vector<Vec3>& x, const std::vector<double>& radius, const std::vector<double>& share);
+    /// (pool: the bounds and the cells in parallel; null: this thread. The same grid either way.)
+    void build(const std::vector<Vec3>& x, const std::vector<double>& radius, const std::vector<double>& share,
+               ThreadPool* pool = nullptr);
     /// Flags the particles whose reference changed and files them by their new reference (all
     /// anew when they are many: then the grid is built again instead).
     void relist(const std::vector<Index>& changed, const std::vector<Vec3>& x, const std::vector<double>& radius,
-                const std::vector<double>& share);
+                const std::vector<double>& share, ThreadPool* pool = nullptr);
     Index cell_of(const Vec3& x) const {
         int c[3];
         for (int a = 0; a < 3; ++a) c[a] = std::clamp(int(std::floor((x[a] - lo[a]) / cell)), 0, n[a] - 1);
