@@ -55,6 +55,7 @@ Grid make_grid(const Particles& p, const Domain& dom, const std::vector<double>&
     std::vector<double> emax_t(std::size_t(T), 0.0);
     std::vector<Vec3> lo_t(std::size_t(T), p.x[0]), hi_t(std::size_t(T), p.x[0]);
     auto bounds = [&](std::size_t b, std::size_t e, int tid) {
+        if (b >= e) return;  // an empty block keeps x[0] and 0
         double em = 0;
         Vec3 l = p.x[b], h = p.x[b];
         for (std::size_t i = b; i < e; ++i) {

@@ -177,6 +177,7 @@ void ReferenceGrid::build(const std::vector<Vec3>& x, const std::vector<double>&
     std::vector<Vec3> lo_t(std::size_t(T), N ? x[0] : Vec3::Zero()), hi_t = lo_t;
     std::vector<double> em_t(std::size_t(T), 0.0);
     each([&](std::size_t b, std::size_t e, int tid) {
+        if (b >= e) return;  // an empty block (or bed) keeps x[0] and 0
         Vec3 l = x[b], h = x[b];
         double em = 0;
         for (std::size_t i = b; i < e; ++i) {
