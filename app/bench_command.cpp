@@ -189,7 +189,7 @@ int time_discharge(hopper::Run& run, const BenchOptions& opt) {
     double bed_mass0 = 0;
     for (double m : run.sim().particles().mass) bed_mass0 += m;
     std::uint64_t particle_steps = 0;
-    std::size_t max_bytes = 0;
+    std::size_t max_bytes = 0, max_n = n0;  // the fill grows the bed: its largest count for the bytes per particle
     const auto t0 = std::chrono::steady_clock::now();
     long long done = 0;
     // The discharge: --steps steps (or to its end). The fill: to the settled bed, or --steps.
@@ -201,6 +201,7 @@ int time_discharge(hopper::Run& run, const BenchOptions& opt) {
             return 1;
         }
         if ((done & 1023) == 0) max_bytes = std::max(max_bytes, state_bytes(run.sim()));
+        max_n = std::max(max_n, run.sim().particles().size());
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const auto& pr = run.sim().profile();
@@ -219,7 +220,9 @@ int time_discharge(hopper::Run& run, const BenchOptions& opt) {
     getrusage(RUSAGE_SELF, &ru);
     const double ns = wall * 1e9 / double(particle_steps);
     const double mean_particles = double(particle_steps) / double(std::max<long long>(1, done));
-    const double bpp = double(max_bytes) / double(n0);
+    // Per particle of the bed: the discharge's at its start (the arrays keep their size as it
+    // empties), the fill's at its fullest (it starts with one batch).
+    const double bpp = double(max_bytes) / double(std::max<std::size_t>(1, fill ? max_n : n0));
     // The fill's log (batches, the cut, the settled bed) to stderr, the figures to stdout.
     if (fill) std::fputs(run.log().c_str(), stderr);
     std::printf("scene                  %s\n", opt.scene.c_str());
