@@ -51,7 +51,7 @@ Grid make_grid(const Particles& p, const Domain& dom, const std::vector<double>&
     const Vec3 L = dom.length();
     // The bounds and the largest extended radius, per thread block, then joined (a minimum
     // and a maximum are exact in any order: the same grid for any thread count).
-    const int T = pool && !pool->serial(N) ? pool->size() : 1;
+    const int T = blocks(pool, N);
     std::vector<double> emax_t(std::size_t(T), 0.0);
     std::vector<Vec3> lo_t(std::size_t(T), p.x[0]), hi_t(std::size_t(T), p.x[0]);
     auto bounds = [&](std::size_t b, std::size_t e, int tid) {
@@ -67,8 +67,7 @@ Grid make_grid(const Particles& p, const Domain& dom, const std::vector<double>&
         lo_t[std::size_t(tid)] = l;
         hi_t[std::size_t(tid)] = h;
     };
-    if (T > 1) pool->parallel_for(N, bounds);
-    else bounds(0, N, 0);
+    parallel_for(pool, N, bounds);
     double emax = 0;
     Vec3 lo = p.x[0], hi = p.x[0];
     for (int t = 0; t < T; ++t) {
@@ -124,8 +123,7 @@ Grid make_grid(const Particles& p, const Domain& dom, const std::vector<double>&
             cell_of[i] = Index(g.index(g.coord(x[A0], A0), g.coord(x[A1], A1), g.coord(x[A2], A2)));
         }
     };
-    if (T > 1) pool->parallel_for(N, cells);
-    else cells(0, N, 0);
+    parallel_for(pool, N, cells);
     g.start.assign(ncell + 1, 0);
     for (std::size_t i = 0; i < N; ++i) ++g.start[cell_of[i] + 1];
     for (std::size_t k = 0; k < ncell; ++k) g.start[k + 1] += g.start[k];
@@ -419,8 +417,7 @@ void transfer_history(const PairList& old, const std::vector<std::int64_t>& new_
             }
         }
     };
-    if (pool) pool->parallel_for(N, rows);
-    else rows(0, N, 0);
+    parallel_for(pool, N, rows);
 }
 
 void transfer_history(const WallList& old, const std::vector<std::int64_t>& new_to_old, WallList& fresh, bool springs,

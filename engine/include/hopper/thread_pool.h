@@ -71,4 +71,14 @@ private:
     std::atomic<bool> stop_{false};
 };
 
+/// pool->parallel_for(n, fn), or fn(0, n, 0) on the calling thread where pool is null.
+template <class F>
+void parallel_for(ThreadPool* pool, std::size_t n, F&& fn) {
+    if (pool) pool->parallel_for(n, fn);
+    else fn(std::size_t(0), n, 0);
+}
+
+/// How many blocks (tids) parallel_for(pool, n, fn) hands out: per-block results sized by it.
+inline int blocks(const ThreadPool* pool, std::size_t n) { return pool && !pool->serial(n) ? pool->size() : 1; }
+
 }  // namespace hopper

@@ -168,11 +168,8 @@ void ReferenceGrid::build(const std::vector<Vec3>& x, const std::vector<double>&
     // Cells of twice the largest extended radius: a mover's partners lie in the 3 x 3 x 3 cells
     // around it (fewer, larger cells where a few particles span a large box).
     const std::size_t N = x.size();
-    const int T = pool && !pool->serial(N) ? pool->size() : 1;
-    auto each = [&](auto&& fn) {
-        if (T > 1) pool->parallel_for(N, fn);
-        else fn(std::size_t(0), N, 0);
-    };
+    const int T = blocks(pool, N);
+    auto each = [&](auto&& fn) { parallel_for(pool, N, fn); };
     // The bounds and the largest extended radius per block, then joined (exact in any order).
     std::vector<Vec3> lo_t(std::size_t(T), N ? x[0] : Vec3::Zero()), hi_t = lo_t;
     std::vector<double> em_t(std::size_t(T), 0.0);
