@@ -49,32 +49,10 @@ double median_of(std::vector<double> r) {
 Grid make_grid(const Particles& p, const Domain& dom, const std::vector<double>& ext_r, ThreadPool* pool) {
     const std::size_t N = p.size();
     const Vec3 L = dom.length();
-    // The bounds and the largest extended radius, per thread block, then joined (a minimum
-    // and a maximum are exact in any order: the same grid for any thread count).
-    const int T = blocks(pool, N);
-    std::vector<double> emax_t(std::size_t(T), 0.0);
-    std::vector<Vec3> lo_t(std::size_t(T), p.x[0]), hi_t(std::size_t(T), p.x[0]);
-    auto bounds = [&](std::size_t b, std::size_t e, int tid) {
-        if (b >= e) return;  // an empty block keeps x[0] and 0
-        double em = 0;
-        Vec3 l = p.x[b], h = p.x[b];
-        for (std::size_t i = b; i < e; ++i) {
-            em = std::max(em, ext_r[i]);
-            l = l.cwiseMin(p.x[i]);
-            h = h.cwiseMax(p.x[i]);
-        }
-        emax_t[std::size_t(tid)] = em;
-        lo_t[std::size_t(tid)] = l;
-        hi_t[std::size_t(tid)] = h;
-    };
-    parallel_for(pool, N, bounds);
-    double emax = 0;
-    Vec3 lo = p.x[0], hi = p.x[0];
-    for (int t = 0; t < T; ++t) {
-        emax = std::max(emax, emax_t[std::size_t(t)]);
-        lo = lo.cwiseMin(lo_t[std::size_t(t)]);
-        hi = hi.cwiseMax(hi_t[std::size_t(t)]);
-    }
+    // The bounds and the largest extended radius (the same for any thread count).
+    const ExtentBounds eb = extent_bounds(p.x, [&](std::size_t i) { return ext_r[i]; }, pool);
+    const double emax = eb.emax;
+    Vec3 lo = eb.lo, hi = eb.hi;
     Grid g;
     double c = 2.0 * median_of(ext_r);
     for (int a = 0; a < 3; ++a)

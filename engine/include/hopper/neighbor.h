@@ -79,6 +79,35 @@ struct NeighborStats {
     bool in_cell_order = false;  ///< the particles were in the grid's cell order (grid_order())
 };
 
+/// The bounding box of the positions x and the largest ext(i) (an extended radius): found per
+/// block of pool (null: the calling thread), then joined. A minimum and a maximum are exact in
+/// any order, so the result is the same for any thread count. An empty x gives zeros.
+struct ExtentBounds {
+    Vec3 lo = Vec3::Zero(), hi = Vec3::Zero();
+    double emax = 0;
+};
+template <class Ext>
+ExtentBounds extent_bounds(const std::vector<Vec3>& x, Ext&& ext, ThreadPool* pool) {
+    const std::size_t N = x.size();
+    if (N == 0) return {};
+    std::vector<ExtentBounds> part(std::size_t(blocks(pool, N)), ExtentBounds{x[0], x[0], 0.0});
+    parallel_for(pool, N, [&](std::size_t b, std::size_t e, int tid) {
+        ExtentBounds& r = part[std::size_t(tid)];  // an empty block keeps x[0] and 0
+        for (std::size_t i = b; i < e; ++i) {
+            r.lo = r.lo.cwiseMin(x[i]);
+            r.hi = r.hi.cwiseMax(x[i]);
+            r.emax = std::max(r.emax, ext(i));
+        }
+    });
+    ExtentBounds all = part[0];
+    for (const ExtentBounds& r : part) {
+        all.lo = all.lo.cwiseMin(r.lo);
+        all.hi = all.hi.cwiseMax(r.hi);
+        all.emax = std::max(all.emax, r.emax);
+    }
+    return all;
+}
+
 /// Builds the half pair list: pairs closer than r_i + r_j + s_i + s_j, where s_i is share[i]
 /// or, with share null, skin/2 for every particle (unit: m).
 /// Throws std::runtime_error if a periodic length is too short for the largest particle.

@@ -168,32 +168,10 @@ void ReferenceGrid::build(const std::vector<Vec3>& x, const std::vector<double>&
     // Cells of twice the largest extended radius: a mover's partners lie in the 3 x 3 x 3 cells
     // around it (fewer, larger cells where a few particles span a large box).
     const std::size_t N = x.size();
-    const int T = blocks(pool, N);
-    auto each = [&](auto&& fn) { parallel_for(pool, N, fn); };
-    // The bounds and the largest extended radius per block, then joined (exact in any order).
-    std::vector<Vec3> lo_t(std::size_t(T), N ? x[0] : Vec3::Zero()), hi_t = lo_t;
-    std::vector<double> em_t(std::size_t(T), 0.0);
-    each([&](std::size_t b, std::size_t e, int tid) {
-        if (b >= e) return;  // an empty block (or bed) keeps x[0] and 0
-        Vec3 l = x[b], h = x[b];
-        double em = 0;
-        for (std::size_t i = b; i < e; ++i) {
-            l = l.cwiseMin(x[i]);
-            h = h.cwiseMax(x[i]);
-            em = std::max(em, radius[i] + share[i]);
-        }
-        lo_t[std::size_t(tid)] = l;
-        hi_t[std::size_t(tid)] = h;
-        em_t[std::size_t(tid)] = em;
-    });
-    Vec3 hi = N ? x[0] : Vec3::Zero();
-    lo = hi;
-    emax = 0;
-    for (int t = 0; t < T && N; ++t) {
-        lo = lo.cwiseMin(lo_t[std::size_t(t)]);
-        hi = hi.cwiseMax(hi_t[std::size_t(t)]);
-        emax = std::max(emax, em_t[std::size_t(t)]);
-    }
+    const ExtentBounds eb = extent_bounds(x, [&](std::size_t i) { return radius[i] + share[i]; }, pool);
+    lo = eb.lo;
+    emax = eb.emax;
+    const Vec3 hi = eb.hi;
     cell = std::max(2 * emax, 1e-9);
     const Vec3 ext = hi - lo;
     const double max_cells = std::max(8.0 * double(N), 4096.0);
@@ -202,7 +180,7 @@ void ReferenceGrid::build(const std::vector<Vec3>& x, const std::vector<double>&
     for (int a = 0; a < 3; ++a) n[a] = int(std::floor(ext[a] / cell)) + 1;
     const std::size_t ncell = std::size_t(n[0]) * std::size_t(n[1]) * std::size_t(n[2]);
     std::vector<Index> cells(N);
-    each([&](std::size_t b, std::size_t e, int) {
+    parallel_for(pool, N, [&](std::size_t b, std::size_t e, int) {
         for (std::size_t i = b; i < e; ++i) cells[i] = cell_of(x[i]);
     });
     start.assign(ncell + 1, 0);
