@@ -44,6 +44,26 @@ struct PairRows {
     double maxov = 0;
     Index maxat = 0;
     std::size_t ncont = 0;
+    // The look-ahead: the rows of the partners the next batches will reach first (a listed
+    // pair's j lies at most `ahead` rows past its owner, Workspace::pair_ahead) are fetched
+    // while this batch is evaluated, so that the gather and the scatter find them in the
+    // caches. The arrays (base, bytes per row) and the rows fetched so far.
+    // The arrays (base, bytes per row, the row past the last one worth fetching: the forces
+    // only in the thread's own rows, which it alone writes) and the rows fetched so far.
+    const char* pf_base[8] = {};
+    std::size_t pf_size[8] = {}, pf_end[8] = {};
+    int npf = 0;
+    std::size_t pf_row = 0, ahead = 0;
+    void prefetch_to(std::size_t upto) {
+        if (upto <= pf_row) return;
+        for (int s = 0; s < npf; ++s) {
+            const char* b = pf_base[s];
+            const std::size_t sz = pf_size[s];
+            for (std::size_t a = (pf_row * sz) & ~std::size_t(63), ae = std::min(upto, pf_end[s]) * sz; a < ae; a += 64)
+                __builtin_prefetch(b + a);
+        }
+        pf_row = upto;
+    }
     // The energy ledger's pass (Simulation::ledger_pairs): the law evaluated again on the kept
     // springs and the half-step velocities (body), its work taken at the full-step ones; the
     // forces are not scattered.
@@ -82,6 +102,7 @@ struct PairRows {
 
     template <bool Rec>
     void flush() {
+        if (npf && B.n) prefetch_to(std::size_t(B.i[B.n - 1]) + ahead);
         // The per-contact inputs of the packed pairs, the constants where materials differ.
         st.gather(B, body);
         if (nm != 1)
@@ -237,6 +258,25 @@ void Simulation::pair_pass(const PairPassArgs& a) {
         rows.body.v = a.v; rows.body.w = a.w; rows.body.m = p_.mass.data();
         rows.body.iinv = p_.inv_inertia.data(); rows.body.hist = a.hist; rows.body.rhist = a.rhist;
         rows.body.vw = vw;
+        // The look-ahead only where the bed's data do not stay in the caches (where the gather
+        // reads the arrays, not the body rows: the same crossover); on bench.toml's 26,547
+        // particles the fetches cost more than they save (docs/performance.md, session 19).
+        if (ws.pair_ahead > 0 && !ledger && N > Workspace::kBodyRowsMax) {
+            auto add = [&](const void* base, std::size_t sz, std::size_t end) {
+                rows.pf_base[rows.npf] = static_cast<const char*>(base);
+                rows.pf_size[rows.npf] = sz;
+                rows.pf_end[rows.npf++] = end;
+            };
+            if (xr) add(xr, 4 * sizeof(double), N);
+            add(a.v, sizeof(Vec3), N);
+            add(a.w, sizeof(Vec3), N);
+            add(p_.mass.data(), sizeof(double), N);
+            add(p_.inv_inertia.data(), sizeof(double), N);
+            add(p_.f.data(), sizeof(Vec3), e);
+            add(p_.t.data(), sizeof(Vec3), e);
+            rows.ahead = ws.pair_ahead;
+            rows.pf_row = b;
+        }
         if (rec) rows.run<true>(pairs_.offset[b], pairs_.offset[e]);
         else rows.run<false>(pairs_.offset[b], pairs_.offset[e]);
         // The loose pairs of the thread's rows (local list updates since the last build).

@@ -161,6 +161,7 @@ struct Simulation::Workspace {
         return reinterpret_cast<double*>((p + 63) & ~std::uintptr_t(63));
     }
     std::vector<Index> pair_owner;   ///< row of each listed pair (the pack walks the list flat)
+    std::size_t pair_ahead = 0;      ///< the largest j - owner of the listed pairs (lists_changed)
     /// Per listed pair, 0 where its springs are known to be zero (it was apart at the last pass
     /// and the pack zeroed them), 1 where they may not be; all 1 when the lists change
     /// (lists_changed), eight bytes of padding. The pack then reads the springs of an apart
