@@ -388,13 +388,17 @@ void Simulation::lists_changed() {
     if (pairs_.offset.size() == N + 1) {
         owner.resize(pairs_.j.size());
         ws_->pair_seen.resize(pairs_.j.size() + 8);
+        // The pair stage's look-ahead (pair_stage.cpp): the largest j - owner, only for a bed
+        // that uses it.
+        const bool reach = N > Workspace::kBodyRowsMax;
         std::vector<std::size_t> ahead(std::size_t(pool_->size()), 0);
         for_rows(N, [&](std::size_t b, std::size_t e, int tid) {
             std::size_t far = 0;
             for (std::size_t i = b; i < e; ++i) {
                 std::fill(owner.begin() + pairs_.offset[i], owner.begin() + pairs_.offset[i + 1], Index(i));
-                for (auto k = pairs_.offset[i]; k < pairs_.offset[i + 1]; ++k)
-                    if (std::size_t(pairs_.j[k]) > i) far = std::max(far, std::size_t(pairs_.j[k]) - i);
+                if (reach)
+                    for (auto k = pairs_.offset[i]; k < pairs_.offset[i + 1]; ++k)
+                        if (std::size_t(pairs_.j[k]) > i) far = std::max(far, std::size_t(pairs_.j[k]) - i);
             }
             ahead[std::size_t(tid)] = far;
             // Every pair's springs may be non-zero (moved, carried over or loaded).

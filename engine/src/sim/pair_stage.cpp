@@ -46,10 +46,9 @@ struct PairRows {
     std::size_t ncont = 0;
     // The look-ahead: the rows of the partners the next batches will reach first (a listed
     // pair's j lies at most `ahead` rows past its owner, Workspace::pair_ahead) are fetched
-    // while this batch is evaluated, so that the gather and the scatter find them in the
-    // caches. The arrays (base, bytes per row) and the rows fetched so far.
-    // The arrays (base, bytes per row, the row past the last one worth fetching: the forces
-    // only in the thread's own rows, which it alone writes) and the rows fetched so far.
+    // while this batch is evaluated, so that the pack, the gather and the scatter find them in
+    // the caches. The arrays (base, bytes per row, the row past the last one worth fetching:
+    // the forces only in the thread's own rows, which it alone writes) and the rows fetched.
     const char* pf_base[8] = {};
     std::size_t pf_size[8] = {}, pf_end[8] = {};
     int npf = 0;
