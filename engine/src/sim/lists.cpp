@@ -388,9 +388,8 @@ void Simulation::lists_changed() {
     if (pairs_.offset.size() == N + 1) {
         owner.resize(pairs_.j.size());
         ws_->pair_seen.resize(pairs_.j.size() + 8);
-        // The pair stage's look-ahead (pair_stage.cpp): the largest j - owner, only for a bed
-        // that uses it.
-        const bool reach = N > Workspace::kBodyRowsMax;
+        // The pair stage's look-ahead: the largest j - owner, only for a bed that uses it.
+        const bool reach = Workspace::look_ahead(N);
         std::vector<std::size_t> ahead(std::size_t(pool_->size()), 0);
         for_rows(N, [&](std::size_t b, std::size_t e, int tid) {
             std::size_t far = 0;

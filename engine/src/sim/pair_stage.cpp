@@ -257,10 +257,8 @@ void Simulation::pair_pass(const PairPassArgs& a) {
         rows.body.v = a.v; rows.body.w = a.w; rows.body.m = p_.mass.data();
         rows.body.iinv = p_.inv_inertia.data(); rows.body.hist = a.hist; rows.body.rhist = a.rhist;
         rows.body.vw = vw;
-        // The look-ahead only where the bed's data do not stay in the caches (where the gather
-        // reads the arrays, not the body rows: the same crossover); on bench.toml's 26,547
-        // particles the fetches cost more than they save (docs/performance.md, session 19).
-        if (ws.pair_ahead > 0 && !ledger && N > Workspace::kBodyRowsMax) {
+        // The look-ahead (Workspace::look_ahead): the arrays a partner is read from.
+        if (ws.pair_ahead > 0 && !ledger && Workspace::look_ahead(N)) {
             auto add = [&](const void* base, std::size_t sz, std::size_t end) {
                 rows.pf_base[rows.npf] = static_cast<const char*>(base);
                 rows.pf_size[rows.npf] = sz;

@@ -162,6 +162,10 @@ struct Simulation::Workspace {
     }
     std::vector<Index> pair_owner;   ///< row of each listed pair (the pack walks the list flat)
     std::size_t pair_ahead = 0;      ///< the largest j - owner of the listed pairs (lists_changed)
+    /// The pair stage's look-ahead (pair_stage.cpp) runs where the bed's data do not stay in the
+    /// caches: above the body rows' size (on bench.toml's 26,547 particles it costs more than it
+    /// saves, docs/performance.md, session 19); lists_changed() finds pair_ahead only there.
+    static bool look_ahead(std::size_t n) { return n > kBodyRowsMax; }
     /// Per listed pair, 0 where its springs are known to be zero (it was apart at the last pass
     /// and the pack zeroed them), 1 where they may not be; all 1 when the lists change
     /// (lists_changed), eight bytes of padding. The pack then reads the springs of an apart
