@@ -7,6 +7,7 @@
 #include "simd/cpu.h"
 #include "simd/stages.h"
 
+#include <cstring>
 #include <random>
 #include <type_traits>
 
@@ -506,6 +507,63 @@ TEST(PairBatch, MatchesTheScalarLawInEveryInstructionSet) { check_batch_against_
 // The wall stage's lanes (sim/wall_stage.cpp): the same law with r* = R_i, m* = m_i, the contact
 // point on the wall and j's inputs NaN (so that a lane reading them fails).
 TEST(WallBatch, MatchesTheScalarWallLawInEveryInstructionSet) { check_batch_against_scalar(true); }
+
+// The uniform bed's kernel builds (pair_batch_body's Uniform: one radius, mass and inverse
+// moment of inertia for every particle, read from the batch's uniform_* instead of the lanes)
+// against the general builds of the same instruction set on such a batch: every output equal
+// bit for bit (the same expressions; the compiler only takes r* and m* out of the loop).
+TEST(PairBatch, UniformBuildsGiveTheGeneralBuildsBits) {
+    using namespace hopper;
+    using namespace hopper::simd;
+    std::mt19937_64 rng(11);
+    std::uniform_real_distribution<double> u(-1, 1), pos(0, 1);
+    const double dt = 2e-5, r = 0.0025, m = 2460 * 4.18879 * r * r * r, iinv = 1 / (0.4 * m * r * r);
+    const PairConstants pc = make_pair_constants(material(1e8, 0.25, 2460), material(1e8, 0.25, 2460), Interaction{0.5, 0.5, 0.05});
+    for (int variant = 0; variant < 16; ++variant) {
+        const bool tang = variant & 8, clamp = variant & 1;
+        const RollingModel roll = RollingModel((variant >> 1) & 3);
+        const auto general = pair_batch_kernels(tang, roll, clamp), uniform = pair_batch_kernels(tang, roll, clamp, true);
+        ASSERT_EQ(general.size(), uniform.size());
+        for (std::size_t k = 0; k < general.size(); ++k) {
+            auto a = std::make_unique<PairBatch>();
+            a->n = 61;
+            for (int l = 0; l < PairBatch::kLanes; ++l) {
+                Vec3 n(u(rng), u(rng), u(rng));
+                n.normalize();
+                const Vec3 d = (2 * r - (0.001 + 0.05 * pos(rng)) * r) * n;
+                a->dx[l] = d.x(); a->dy[l] = d.y(); a->dz[l] = d.z(); a->d2[l] = d.squaredNorm();
+                a->ri[l] = a->rj[l] = r; a->mi[l] = a->mj[l] = m; a->ii[l] = a->ij[l] = iinv;
+                a->vx[l] = u(rng); a->vy[l] = u(rng); a->vz[l] = u(rng);
+                a->wix[l] = 50 * u(rng); a->wiy[l] = 50 * u(rng); a->wiz[l] = 50 * u(rng);
+                a->wjx[l] = 50 * u(rng); a->wjy[l] = 50 * u(rng); a->wjz[l] = 50 * u(rng);
+                const double hs = std::pow(10.0, -7 + 4 * pos(rng)), rs = std::pow(10.0, -8 + 5 * pos(rng));
+                a->hx[l] = hs * u(rng); a->hy[l] = hs * u(rng); a->hz[l] = hs * u(rng);
+                a->rhx[l] = rs * u(rng); a->rhy[l] = rs * u(rng); a->rhz[l] = rs * u(rng);
+                a->ys[l] = pc.y_star; a->gs[l] = pc.g_star; a->damp[l] = pc.damp; a->mus[l] = pc.mu_s; a->mur[l] = pc.mu_r;
+                a->ton[l] = pc.t_over_n; a->etr[l] = pc.eta_r;
+            }
+            auto b = std::make_unique<PairBatch>(*a);
+            // The uniform build must not read the lanes' radii, masses and inverses.
+            for (int l = 0; l < PairBatch::kLanes; ++l) b->ri[l] = b->rj[l] = b->mi[l] = b->mj[l] = b->ii[l] = b->ij[l] = std::nan("");
+            b->uniform_r = r; b->uniform_m = m; b->uniform_ii = iinv;
+            a->n = b->n = 64;  // whole vectors, as the force pass calls them
+            general[k].fn(*a, dt);
+            uniform[k].fn(*b, dt);
+            SCOPED_TRACE(std::string(general[k].isa) + " variant " + std::to_string(variant));
+            auto same = [](const double* x, const double* y) { return std::memcmp(x, y, sizeof(double) * PairBatch::kLanes) == 0; };
+            EXPECT_TRUE(same(a->fx, b->fx) && same(a->fy, b->fy) && same(a->fz, b->fz));
+            EXPECT_TRUE(same(a->tix, b->tix) && same(a->tiy, b->tiy) && same(a->tiz, b->tiz));
+            EXPECT_TRUE(same(a->tjx, b->tjx) && same(a->tjy, b->tjy) && same(a->tjz, b->tjz));
+            EXPECT_TRUE(same(a->hx, b->hx) && same(a->hy, b->hy) && same(a->hz, b->hz));
+            EXPECT_TRUE(same(a->rhx, b->rhx) && same(a->rhy, b->rhy) && same(a->rhz, b->rhz));
+            EXPECT_TRUE(same(a->delta, b->delta));
+            // And the law is not trivially zero: forces of the size of the overlaps'.
+            double fsum = 0;
+            for (int l = 0; l < PairBatch::kLanes; ++l) fsum += std::abs(a->fx[l]) + std::abs(a->fy[l]) + std::abs(a->fz[l]);
+            EXPECT_GT(fsum, 1.0);
+        }
+    }
+}
 
 // The AVX-512 stages of the SIMD layer (simd/stages.h: pack, gather, store, drift, kick)
 // against their scalar twins: a polydisperse bed raining into a box, two materials (per-lane

@@ -380,10 +380,15 @@ void Simulation::permute_particles(const std::vector<Index>& order) {
 }
 
 void Simulation::lists_changed() {
-    // What follows from the lists: each pair's row (the pack stage walks the list flat), and
-    // the row blocks of the force passes.
+    // What follows from the lists: each pair's row (the pack stage walks the list flat), the
+    // row blocks of the force passes, and whether the bed is uniform (one radius, mass and
+    // moment of inertia, bit for bit: a monodisperse bed of one material).
     const std::size_t N = p_.size();
     balance_rows();
+    bool uniform = N > 0 && p_.radius.size() == N && p_.mass.size() == N && p_.inv_inertia.size() == N;
+    for (std::size_t i = 1; i < N && uniform; ++i)
+        uniform = p_.radius[i] == p_.radius[0] && p_.mass[i] == p_.mass[0] && p_.inv_inertia[i] == p_.inv_inertia[0];
+    ws_->uniform = uniform;
     auto& owner = ws_->pair_owner;
     if (pairs_.offset.size() == N + 1) {
         owner.resize(pairs_.j.size());

@@ -240,7 +240,14 @@ void Simulation::pair_pass(const PairPassArgs& a) {
         // One particle material: the pair constants are the same in every lane, set once.
         if (nm == 1)
             for (int l = 0; l < simd::PairBatch::kLanes; ++l) put_constants(B, l, pp_[0]);
-        PairRows rows{B, *ws.stages, ws.pack, ws.kernel, {}, {}, pp_.data(), p_.material.data(), nm, model_.dt,
+        // A uniform bed: its one radius, mass and inverse moment of inertia, for every lane.
+        const bool uni = ws.uniform && N > 0;
+        if (uni) {
+            B.uniform_r = p_.radius[0];
+            B.uniform_m = p_.mass[0];
+            B.uniform_ii = p_.inv_inertia[0];
+        }
+        PairRows rows{B, *ws.stages, ws.pack, uni ? ws.uniform_kernel : ws.kernel, {}, {}, pp_.data(), p_.material.data(), nm, model_.dt,
                       p_.f.data(), p_.t.data(), rec ? p_.force_sum.data() : nullptr, a.hist, a.rhist, Index(b), Index(e), &ghosts};
         PairLedgerInputs led;
         if (ledger) { led = *a.ledger; rows.ledger = &led; }
@@ -257,6 +264,7 @@ void Simulation::pair_pass(const PairPassArgs& a) {
         rows.body.v = a.v; rows.body.w = a.w; rows.body.m = p_.mass.data();
         rows.body.iinv = p_.inv_inertia.data(); rows.body.hist = a.hist; rows.body.rhist = a.rhist;
         rows.body.vw = vw;
+        rows.body.uniform = uni;
         // The look-ahead (Workspace::look_ahead): the arrays a partner is read from.
         if (ws.pair_ahead > 0 && !ledger && Workspace::look_ahead(N)) {
             auto add = [&](const void* base, std::size_t sz, std::size_t end) {

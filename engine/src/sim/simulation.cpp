@@ -80,6 +80,7 @@ void Simulation::setup_constants() {
     // The kernel and the stages compiled for exactly the parts this scene uses.
     Workspace& ws = *ws_;
     ws.kernel = simd::pair_batch_kernel(parts_.tangential, parts_.rolling, parts_.clamp_normal);
+    ws.uniform_kernel = simd::pair_batch_kernel(parts_.tangential, parts_.rolling, parts_.clamp_normal, true);
     ws.wall_kernel = simd::wall_batch_kernel(parts_.tangential, parts_.rolling, parts_.clamp_normal);
     ws.stages = &simd::stages(model_.vector_pack);
     const bool per = model_.domain.any_periodic();

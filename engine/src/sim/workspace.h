@@ -102,6 +102,10 @@ struct Simulation::PairPassArgs {
 struct Simulation::Workspace {
     // Chosen by setup_constants() for the parts the scene uses.
     simd::PairBatchFn kernel = nullptr;            ///< the contact kernel (Tang, Roll, Clamp)
+    simd::PairBatchFn uniform_kernel = nullptr;    ///< its build for a uniform bed (pair_batch_body's Uniform)
+    /// Every particle has the same radius, mass and inverse moment of inertia (lists_changed):
+    /// the pair stage then runs uniform_kernel and gathers no masses (the same bits).
+    bool uniform = false;
     simd::PairBatchFn wall_kernel = nullptr;       ///< its particle-wall build (the wall stage)
     const simd::Stages* stages = nullptr;          ///< AVX-512 stages or scalar twins (Model::vector_pack)
     simd::PairPackFn pack = nullptr;               ///< stages->pack; pack_scalar with a periodic axis

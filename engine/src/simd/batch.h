@@ -43,6 +43,10 @@ struct alignas(64) PairBatch {
     double fx[kLanes], fy[kLanes], fz[kLanes];
     double tix[kLanes], tiy[kLanes], tiz[kLanes], tjx[kLanes], tjy[kLanes], tjz[kLanes];
     double delta[kLanes];
+    // One radius, mass and inverse moment of inertia for every particle of the bed (a
+    // monodisperse bed of one material: the Uniform kernels read these instead of ri, rj, mi,
+    // mj, ii, ij, and the gather leaves those out).
+    double uniform_r = 0, uniform_m = 0, uniform_ii = 0;
 };
 
 /// Evaluates the batch in place. Tang: tangential spring with history; Roll: the rolling
@@ -53,10 +57,16 @@ using PairBatchFn = void (*)(PairBatch& b, double dt);
 /// hertz_mindlin with the wall as an infinitely large, heavy body at rest: d = the wall's
 /// closest point - x_i, r* = R_i, m* = m_i, the contact point on the wall (l_j = 0), no spin of
 /// j; rj, mj, ij and wj are not read, and the torques on j are not written.
-template <bool Tang, RollingModel Roll, bool Clamp, bool Wall = false>
+/// Uniform (particle pairs only): every particle has the batch's uniform_r, uniform_m and
+/// uniform_ii; the same expressions then do not depend on the lane, and the compiler takes
+/// r*, m* and their divisions out of the loop: the same bits as the general kernel on such a
+/// bed (tests/test_contact.cpp), two of its seven divisions per lane fewer.
+template <bool Tang, RollingModel Roll, bool Clamp, bool Wall = false, bool Uniform = false>
 [[gnu::always_inline]] inline void pair_batch_body(PairBatch& b, double dt) {
+    static_assert(!(Wall && Uniform), "the wall kernels read each lane's particle");
     const int n = b.n;
     constexpr double kTiny = 1e-300;
+    const double ur = b.uniform_r, um = b.uniform_m, uii = b.uniform_ii;
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC ivdep
 #endif
@@ -64,10 +74,12 @@ template <bool Tang, RollingModel Roll, bool Clamp, bool Wall = false>
         const double dist = std::sqrt(b.d2[l]);
         const double inv = 1.0 / dist;
         const double nx = b.dx[l] * inv, ny = b.dy[l] * inv, nz = b.dz[l] * inv;
-        const double ri = b.ri[l], rj = Wall ? 0.0 : b.rj[l], rs = ri + rj;
+        const double ri = Uniform ? ur : b.ri[l], rj = Wall ? 0.0 : Uniform ? ur : b.rj[l], rs = ri + rj;
+        const double mi_ = Uniform ? um : b.mi[l], mj_ = Wall ? 0.0 : Uniform ? um : b.mj[l];
+        const double ii_ = Uniform ? uii : b.ii[l], ij_ = Wall ? 0.0 : Uniform ? uii : b.ij[l];
         const double delta = rs - dist;
         const double reff = Wall ? ri : ri * rj / rs;
-        const double meff = Wall ? b.mi[l] : b.mi[l] * b.mj[l] / (b.mi[l] + b.mj[l]);
+        const double meff = Wall ? mi_ : mi_ * mj_ / (mi_ + mj_);
         const double sqrt_rd = std::sqrt(reff * delta);
         const double ys = b.ys[l];
         const double fn_el = (4.0 / 3.0) * ys * sqrt_rd * delta;
@@ -129,7 +141,7 @@ template <bool Tang, RollingModel Roll, bool Clamp, bool Wall = false>
             const double wn = std::sqrt(rx * rx + ry * ry + rz * rz);
             const double mur = b.mur[l];
             const double mi = mur * fn_abs * ri, mj = mur * fn_abs * rj;
-            const double rate = Wall ? dt * (mi * b.ii[l]) : dt * (mi * b.ii[l] + mj * b.ij[l]);
+            const double rate = Wall ? dt * (mi * ii_) : dt * (mi * ii_ + mj * ij_);
             const bool on = (wn > 0) & (mur > 0);
             // scale / wn with scale = min(1, wn / rate): one division, 1 / max(rate, wn).
             const double big = std::max(rate, wn);
@@ -144,8 +156,8 @@ template <bool Tang, RollingModel Roll, bool Clamp, bool Wall = false>
             const double mi = mur * fn_abs * ri, mj = mur * fn_abs * rj;
             const double wni = std::sqrt(wix * wix + wiy * wiy + wiz * wiz);
             const double wnj = std::sqrt(wjx * wjx + wjy * wjy + wjz * wjz);
-            const double ai_r = 1.0 / std::max(std::max(dt * mi * b.ii[l], wni), kTiny);
-            const double aj_r = Wall ? 0.0 : 1.0 / std::max(std::max(dt * mj * b.ij[l], wnj), kTiny);
+            const double ai_r = 1.0 / std::max(std::max(dt * mi * ii_, wni), kTiny);
+            const double aj_r = Wall ? 0.0 : 1.0 / std::max(std::max(dt * mj * ij_, wnj), kTiny);
             const double ai = (wni > 0) & (mur > 0) ? ai_r : 0.0;
             const double aj = (wnj > 0) & (mur > 0) ? aj_r : 0.0;
             tix -= ai * mi * wix; tiy -= ai * mi * wiy; tiz -= ai * mi * wiz;
@@ -166,7 +178,7 @@ template <bool Tang, RollingModel Roll, bool Clamp, bool Wall = false>
             mx *= cap; my *= cap; mz *= cap;
             b.rhx[l] = mx; b.rhy[l] = my; b.rhz[l] = mz;
             // The dashpot while the spring is elastic: C_r = 2 eta_r sqrt(I_r k_r), I' = 3.5 I.
-            const double inv_ir = Wall ? b.ii[l] / 3.5 : b.ii[l] / 3.5 + b.ij[l] / 3.5;
+            const double inv_ir = Wall ? ii_ / 3.5 : ii_ / 3.5 + ij_ / 3.5;
             const double kr = 8.0 * b.gs[l] * sqrt_rd * reff * reff;
             const double cr_r = 2.0 * b.etr[l] * std::sqrt(kr / inv_ir);
             const double cr = plastic ? 0.0 : cr_r;
@@ -181,8 +193,9 @@ template <bool Tang, RollingModel Roll, bool Clamp, bool Wall = false>
     }
 }
 
-/// The kernel for these parts, built for the best instruction set this CPU has.
-PairBatchFn pair_batch_kernel(bool tang, RollingModel roll, bool clamp);
+/// The kernel for these parts (uniform: pair_batch_body's Uniform), built for the best
+/// instruction set this CPU has.
+PairBatchFn pair_batch_kernel(bool tang, RollingModel roll, bool clamp, bool uniform = false);
 /// Name of the instruction set pair_batch_kernel() picked ("avx512", "avx2", "baseline").
 const char* pair_batch_isa();
 /// Every build of the kernel this CPU can run, by instruction set name (for tests).
@@ -190,7 +203,7 @@ struct NamedPairBatchFn {
     const char* isa;
     PairBatchFn fn;
 };
-std::vector<NamedPairBatchFn> pair_batch_kernels(bool tang, RollingModel roll, bool clamp);
+std::vector<NamedPairBatchFn> pair_batch_kernels(bool tang, RollingModel roll, bool clamp, bool uniform = false);
 /// The same for particle-wall lanes (pair_batch_body<..., Wall = true>).
 PairBatchFn wall_batch_kernel(bool tang, RollingModel roll, bool clamp);
 std::vector<NamedPairBatchFn> wall_batch_kernels(bool tang, RollingModel roll, bool clamp);

@@ -75,8 +75,10 @@ void gather_scalar(PairBatch& b, const BodySource& s) {
         const double* wj = s.w + 3 * j;
         b.wix[m] = wi[0]; b.wiy[m] = wi[1]; b.wiz[m] = wi[2];
         b.wjx[m] = wj[0]; b.wjy[m] = wj[1]; b.wjz[m] = wj[2];
-        b.mi[m] = s.m[i]; b.mj[m] = s.m[j];
-        b.ii[m] = s.iinv[i]; b.ij[m] = s.iinv[j];
+        if (!s.uniform) {
+            b.mi[m] = s.m[i]; b.mj[m] = s.m[j];
+            b.ii[m] = s.iinv[i]; b.ij[m] = s.iinv[j];
+        }
         if (s.hist) {
             const double* h = s.hist + 3 * std::size_t(b.k[m]);
             b.hx[m] = h[0]; b.hy[m] = h[1]; b.hz[m] = h[2];
@@ -275,8 +277,10 @@ void gather_avx512(PairBatch& b, const BodySource& s) {
             _mm512_storeu_pd(b.vz + m, _mm512_sub_pd(zi, zj));
             _mm512_storeu_pd(b.wix + m, wxi); _mm512_storeu_pd(b.wiy + m, wyi); _mm512_storeu_pd(b.wiz + m, wzi);
             _mm512_storeu_pd(b.wjx + m, wxj); _mm512_storeu_pd(b.wjy + m, wyj); _mm512_storeu_pd(b.wjz + m, wzj);
-            _mm512_storeu_pd(b.mi + m, mi); _mm512_storeu_pd(b.mj + m, mj);
-            _mm512_storeu_pd(b.ii + m, ii); _mm512_storeu_pd(b.ij + m, ij);
+            if (!s.uniform) {
+                _mm512_storeu_pd(b.mi + m, mi); _mm512_storeu_pd(b.mj + m, mj);
+                _mm512_storeu_pd(b.ii + m, ii); _mm512_storeu_pd(b.ij + m, ij);
+            }
         } else {
             rows3(s.v, ti, xi, yi, zi);
             rows3(s.v, tj, xj, yj, zj);
@@ -287,10 +291,12 @@ void gather_avx512(PairBatch& b, const BodySource& s) {
             rows3(s.w, tj, xj, yj, zj);
             _mm512_storeu_pd(b.wix + m, xi); _mm512_storeu_pd(b.wiy + m, yi); _mm512_storeu_pd(b.wiz + m, zi);
             _mm512_storeu_pd(b.wjx + m, xj); _mm512_storeu_pd(b.wjy + m, yj); _mm512_storeu_pd(b.wjz + m, zj);
-            _mm512_storeu_pd(b.mi + m, lanes(s.m, ti));
-            _mm512_storeu_pd(b.mj + m, lanes(s.m, tj));
-            _mm512_storeu_pd(b.ii + m, lanes(s.iinv, ti));
-            _mm512_storeu_pd(b.ij + m, lanes(s.iinv, tj));
+            if (!s.uniform) {
+                _mm512_storeu_pd(b.mi + m, lanes(s.m, ti));
+                _mm512_storeu_pd(b.mj + m, lanes(s.m, tj));
+                _mm512_storeu_pd(b.ii + m, lanes(s.iinv, ti));
+                _mm512_storeu_pd(b.ij + m, lanes(s.iinv, tj));
+            }
         }
         if (s.hist) {
             rows3(s.hist, tk, xi, yi, zi);

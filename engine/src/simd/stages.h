@@ -64,6 +64,9 @@ struct BodySource {
     /// aligned (null: none): the AVX-512 gather reads a particle with one load, one cache line,
     /// instead of four arrays (the scalar twin reads the arrays).
     const double* vw = nullptr;
+    /// Every particle has one mass and inverse moment of inertia (PairBatch::uniform_m, _ii,
+    /// read by the Uniform kernels): the lanes' masses and inverses are not gathered.
+    bool uniform = false;
 };
 /// Gather stage: fills the per-contact inputs (v_i - v_j, w_i, w_j, masses, inverse moments
 /// of inertia, springs, rolling springs) of the batch's lanes [0, n) from i, j, k (the vector stage fills up to
