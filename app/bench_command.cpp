@@ -248,9 +248,10 @@ int time_discharge(hopper::Run& run, const BenchOptions& opt) {
                 double(run.sim().contacts()) / double(run.sim().particles().size()));
     const std::size_t nreb = pr.rebuilds - before.rebuilds;
     const std::size_t nloc = pr.local_updates - before.local_updates, nmov = pr.movers - before.movers;
-    std::printf("neighbour rebuilds     %zu (every %.1f steps), local updates %zu (%.1f movers each); %.2f ms per list change\n", nreb,
-                nreb ? double(done) / double(nreb) : 0.0, nloc, nloc ? double(nmov) / double(nloc) : 0.0,
-                nreb + nloc ? 1e3 * tn / double(nreb + nloc) : 0.0);
+    const double tl = pr.local_update - before.local_update;
+    std::printf("neighbour rebuilds     %zu (every %.1f steps, %.2f ms each), local updates %zu (%.1f movers each, %.3f ms each)\n", nreb,
+                nreb ? double(done) / double(nreb) : 0.0, nreb ? 1e3 * (tn - tl) / double(nreb) : 0.0, nloc,
+                nloc ? double(nmov) / double(nloc) : 0.0, nloc ? 1e3 * tl / double(nloc) : 0.0);
     std::printf("contact kernel         %s (stages %s)\n", hopper::contact_kernel_isa(), run.sim().stages_name());
     std::printf("time share            ");
     for (const auto& [name, t] : stage) std::printf(" %s %.1f %%%s", name, 100 * t / tsum, name == stage.back().first ? "" : ",");
@@ -275,6 +276,8 @@ int time_discharge(hopper::Run& run, const BenchOptions& opt) {
         j["bytes_per_particle"] = bpp;
         j["rebuilds"] = nreb;
         j["local_updates"] = nloc;
+        j["rebuild_time_s"] = tn - tl;
+        j["local_update_time_s"] = tl;
         j["movers"] = nmov;
         j["kernel_isa"] = hopper::contact_kernel_isa();
         j["stages_isa"] = run.sim().stages_name();

@@ -14,27 +14,6 @@ namespace hopper {
 
 namespace {
 
-struct Grid {
-    Vec3 lo;
-    Vec3 cell;                 // per-axis cell size
-    std::array<int, 3> n{1, 1, 1};
-    // Axes from fastest to slowest varying cell index (grid_axes): the run axis, whose cells
-    // are contiguous in the sorted items, then the middle and the major axis.
-    std::array<int, 3> ax{0, 1, 2};
-    std::vector<Index> start;  // size ncell+1
-    std::vector<Index> items;  // particle indices sorted by cell, then by index
-    std::size_t ncell = 0;
-    double cell_size = 0;      // the cell edge of the non-periodic axes
-
-    int coord(double x, int a) const {
-        int c = int(std::floor((x - lo[a]) / cell[a]));
-        return std::clamp(c, 0, n[a] - 1);
-    }
-    /// Cell index of the cell coordinates along the run, middle and major axes.
-    std::size_t index(int run, int mid, int major) const {
-        return (std::size_t(major) * n[ax[1]] + mid) * n[ax[0]] + run;
-    }
-};
 
 double median_of(std::vector<double> r) {
     auto mid = r.begin() + r.size() / 2;
@@ -46,14 +25,14 @@ double median_of(std::vector<double> r) {
 // that would give too many cells), the cell order of grid_axes(), and the particles sorted
 // into cells (stable: ascending index inside each cell). Throws where a periodic length is too
 // short for the largest particle.
-Grid make_grid(const Particles& p, const Domain& dom, const std::vector<double>& ext_r, ThreadPool* pool) {
+CellGrid make_grid(const Particles& p, const Domain& dom, const std::vector<double>& ext_r, ThreadPool* pool) {
     const std::size_t N = p.size();
     const Vec3 L = dom.length();
     // The bounds and the largest extended radius (the same for any thread count).
     const ExtentBounds eb = extent_bounds(p.x, [&](std::size_t i) { return ext_r[i]; }, pool);
     const double emax = eb.emax;
     Vec3 lo = eb.lo, hi = eb.hi;
-    Grid g;
+    CellGrid g;
     double c = 2.0 * median_of(ext_r);
     for (int a = 0; a < 3; ++a)
         if (dom.periodic[a]) { lo[a] = dom.lo[a]; hi[a] = dom.hi[a]; }
@@ -128,13 +107,20 @@ std::vector<Index> grid_order(const Particles& p, const Domain& dom, double skin
     return make_grid(p, dom, extended_radii(p, skin, share), pool).items;
 }
 
+CellGrid cell_grid(const Particles& p, const Domain& dom, double skin, const double* share, ThreadPool* pool) {
+    if (p.size() == 0) return {};
+    return make_grid(p, dom, extended_radii(p, skin, share), pool);
+}
+
+void CellGrid::to_cell_order() { std::iota(items.begin(), items.end(), Index(0)); }
+
 namespace {
 
 /// The search of one particle's row of the half list over the grid's cells (build_pair_list):
 /// the candidates of each run of cells along the run axis, the owner and distance tests.
 struct RowSearch {
     const Domain& dom;
-    const Grid& g;
+    const CellGrid& g;
     bool periodic, ident;
     simd::RunScanFn vscan;
     Vec3 L;
@@ -249,7 +235,7 @@ struct RowSearch {
 }  // namespace
 
 NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin, ThreadPool& pool,
-                              PairList& out, const double* share) {
+                              PairList& out, const double* share, const CellGrid* grid) {
     const std::size_t N = p.size();
     out.offset.assign(N + 1, 0);
     out.j.clear();
@@ -262,7 +248,10 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
     const bool periodic = dom.any_periodic();
     const Vec3 L = dom.length();
     const std::vector<double> ext_r = extended_radii(p, skin, share);
-    const Grid g = make_grid(p, dom, ext_r, &pool);
+    // The rebuild's grid (cell_grid(), the particles then put in its order), or a new one.
+    CellGrid own;
+    if (!grid || grid->items.size() != N) own = make_grid(p, dom, ext_r, &pool);
+    const CellGrid& g = grid && grid->items.size() == N ? *grid : own;
     const int A0 = g.ax[0], A1 = g.ax[1], A2 = g.ax[2];
     stats.cells = g.ncell;
     stats.cell_size = g.cell_size;

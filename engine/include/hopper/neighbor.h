@@ -14,6 +14,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <limits>
 #include <vector>
 
@@ -73,6 +74,8 @@ inline Vec3 image_shift(std::uint8_t code, const Vec3& L) {
 }
 inline constexpr std::uint8_t kNoImage = 13;
 
+struct CellGrid;
+
 struct NeighborStats {
     std::size_t cells = 0;
     double cell_size = 0;   ///< (unit: m)
@@ -111,8 +114,10 @@ ExtentBounds extent_bounds(const std::vector<Vec3>& x, Ext&& ext, ThreadPool* po
 /// Builds the half pair list: pairs closer than r_i + r_j + s_i + s_j, where s_i is share[i]
 /// or, with share null, skin/2 for every particle (unit: m).
 /// Throws std::runtime_error if a periodic length is too short for the largest particle.
+/// grid: the grid of these particles in this order (cell_grid(), then to_cell_order()), else
+/// built here.
 NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin, ThreadPool& pool,
-                              PairList& out, const double* share = nullptr);
+                              PairList& out, const double* share = nullptr, const CellGrid* grid = nullptr);
 
 /// The walls (mesh walls: their triangles) nearer to x than reach, appended to W (wall index)
 /// and E (triangle, 0 for other walls); returns how many. tris: scratch of the mesh query.
@@ -147,5 +152,38 @@ std::array<int, 3> grid_axes(const Particles& p);
 /// (NeighborStats::in_cell_order). Deterministic, the same for any pool (null: this thread).
 std::vector<Index> grid_order(const Particles& p, const Domain& dom, double skin, const double* share = nullptr,
                               ThreadPool* pool = nullptr);
+
+/// The neighbour search's grid: cells of twice the median extended radius (larger where that
+/// would give too many cells), the cell order of grid_axes(), and the particles sorted by cell.
+struct CellGrid {
+    Vec3 lo = Vec3::Zero();
+    Vec3 cell = Vec3::Zero();  // per-axis cell size
+    std::array<int, 3> n{1, 1, 1};
+    // Axes from fastest to slowest varying cell index (grid_axes): the run axis, whose cells
+    // are contiguous in the sorted items, then the middle and the major axis.
+    std::array<int, 3> ax{0, 1, 2};
+    std::vector<Index> start;  // size ncell+1
+    std::vector<Index> items;  // particle indices sorted by cell, then by index
+    std::size_t ncell = 0;
+    double cell_size = 0;      // the cell edge of the non-periodic axes
+
+    int coord(double x, int a) const {
+        int c = int(std::floor((x - lo[a]) / cell[a]));
+        return std::clamp(c, 0, n[a] - 1);
+    }
+    /// Cell index of the cell coordinates along the run, middle and major axes.
+    std::size_t index(int run, int mid, int major) const {
+        return (std::size_t(major) * n[ax[1]] + mid) * n[ax[0]] + run;
+    }
+
+    /// After the particles were reordered by items (grid_order()'s permutation): the same
+    /// cells, each particle its own item (the grid build_pair_list() would build again).
+    void to_cell_order();
+};
+
+/// The grid itself (grid_order() is its items); a rebuild sorts the particles by it and hands it
+/// to build_pair_list() after to_cell_order(), instead of a second grid of the same particles.
+CellGrid cell_grid(const Particles& p, const Domain& dom, double skin, const double* share = nullptr,
+                   ThreadPool* pool = nullptr);
 
 }  // namespace hopper

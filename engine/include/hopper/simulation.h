@@ -119,6 +119,7 @@ struct StepProfile {
     std::size_t rebuilds = 0;
     std::size_t local_updates = 0;  ///< lists updated for a few movers only (Model::local_update_max)
     std::size_t movers = 0;         ///< particles updated so
+    double local_update = 0;        ///< the part of list_rebuild spent in the local updates (unit: s)
     /// The stages by name, in step order.
     std::vector<std::pair<const char*, double>> stages() const {
         return {{"drift", drift}, {"list_rebuild", list_rebuild}, {"pair_contacts", pair_contacts},

@@ -63,19 +63,22 @@ void Simulation::list_rebuild(const std::vector<std::int64_t>& new_to_old) {
     }
     std::vector<std::int64_t> composed;
     const std::vector<std::int64_t>* map = &new_to_old;
+    CellGrid grid;
     if (model_.sort_threshold > 0 && N >= model_.sort_threshold) {
         // The grid's own cell order: the search then scans contiguous ranges of particles.
         // Each thread writes the rows it owns in the force passes (the blocks of the last
         // build: close enough, the lists change little between builds).
-        const auto order = grid_order(p_, dom, skin_, share, pool_.get());
+        grid = cell_grid(p_, dom, skin_, share, pool_.get());
+        const std::vector<Index>& order = grid.items;
         permute_particles(order);
         if (share) share = share_.data();  // the shares were permuted too (another buffer)
         composed.resize(N);
         for (std::size_t k = 0; k < N; ++k) composed[k] = new_to_old.empty() ? std::int64_t(order[k]) : new_to_old[order[k]];
         map = &composed;
+        grid.to_cell_order();  // the search's grid: the same particles, now in its order
     }
     PairList fresh;
-    build_pair_list(p_, dom, skin_, *pool_, fresh, share);
+    build_pair_list(p_, dom, skin_, *pool_, fresh, share, grid.items.size() == N ? &grid : nullptr);
     WallList wfresh;
     build_wall_list(p_, model_.walls, skin_, *pool_, wfresh, share);
     const bool rolling_springs = parts_.rolling == RollingModel::epsd;
@@ -328,7 +331,9 @@ void Simulation::update_movers(const std::vector<Index>& movers) {
     skin_used_ = false;
     ++prof_.local_updates;
     prof_.movers += movers.size();
-    prof_.list_rebuild += seconds_since(t0);
+    const double took = seconds_since(t0);
+    prof_.list_rebuild += took;
+    prof_.local_update += took;
 }
 
 void Simulation::fold_loose_pairs() {
