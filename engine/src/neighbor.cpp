@@ -14,7 +14,6 @@ namespace hopper {
 
 namespace {
 
-
 double median_of(std::vector<double> r) {
     auto mid = r.begin() + r.size() / 2;
     std::nth_element(r.begin(), mid, r.end());
@@ -249,9 +248,10 @@ NeighborStats build_pair_list(const Particles& p, const Domain& dom, double skin
     const Vec3 L = dom.length();
     const std::vector<double> ext_r = extended_radii(p, skin, share);
     // The rebuild's grid (cell_grid(), the particles then put in its order), or a new one.
+    const bool given = grid && grid->items.size() == N;
     CellGrid own;
-    if (!grid || grid->items.size() != N) own = make_grid(p, dom, ext_r, &pool);
-    const CellGrid& g = grid && grid->items.size() == N ? *grid : own;
+    if (!given) own = make_grid(p, dom, ext_r, &pool);
+    const CellGrid& g = given ? *grid : own;
     const int A0 = g.ax[0], A1 = g.ax[1], A2 = g.ax[2];
     stats.cells = g.ncell;
     stats.cell_size = g.cell_size;

@@ -78,7 +78,7 @@ void Simulation::list_rebuild(const std::vector<std::int64_t>& new_to_old) {
         grid.to_cell_order();  // the search's grid: the same particles, now in its order
     }
     PairList fresh;
-    build_pair_list(p_, dom, skin_, *pool_, fresh, share, grid.items.size() == N ? &grid : nullptr);
+    build_pair_list(p_, dom, skin_, *pool_, fresh, share, &grid);  // (no sort: empty, a grid of its own)
     WallList wfresh;
     build_wall_list(p_, model_.walls, skin_, *pool_, wfresh, share);
     const bool rolling_springs = parts_.rolling == RollingModel::epsd;
