@@ -526,7 +526,6 @@ TEST(PairBatch, UniformBuildsGiveTheGeneralBuildsBits) {
         ASSERT_EQ(general.size(), uniform.size());
         for (std::size_t k = 0; k < general.size(); ++k) {
             auto a = std::make_unique<PairBatch>();
-            a->n = 61;
             for (int l = 0; l < PairBatch::kLanes; ++l) {
                 Vec3 n(u(rng), u(rng), u(rng));
                 n.normalize();

@@ -101,14 +101,13 @@ std::vector<double> extended_radii(const Particles& p, double skin, const double
 
 }  // namespace
 
-std::vector<Index> grid_order(const Particles& p, const Domain& dom, double skin, const double* share, ThreadPool* pool) {
-    if (p.size() == 0) return {};
-    return make_grid(p, dom, extended_radii(p, skin, share), pool).items;
-}
-
 CellGrid cell_grid(const Particles& p, const Domain& dom, double skin, const double* share, ThreadPool* pool) {
     if (p.size() == 0) return {};
     return make_grid(p, dom, extended_radii(p, skin, share), pool);
+}
+
+std::vector<Index> grid_order(const Particles& p, const Domain& dom, double skin, const double* share, ThreadPool* pool) {
+    return cell_grid(p, dom, skin, share, pool).items;
 }
 
 void CellGrid::to_cell_order() { std::iota(items.begin(), items.end(), Index(0)); }

@@ -390,7 +390,7 @@ void Simulation::lists_changed() {
     // moment of inertia, bit for bit: a monodisperse bed of one material).
     const std::size_t N = p_.size();
     balance_rows();
-    bool uniform = N > 0 && p_.radius.size() == N && p_.mass.size() == N && p_.inv_inertia.size() == N;
+    bool uniform = N > 0;
     for (std::size_t i = 1; i < N && uniform; ++i)
         uniform = p_.radius[i] == p_.radius[0] && p_.mass[i] == p_.mass[0] && p_.inv_inertia[i] == p_.inv_inertia[0];
     ws_->uniform = uniform;

@@ -241,7 +241,7 @@ void Simulation::pair_pass(const PairPassArgs& a) {
         if (nm == 1)
             for (int l = 0; l < simd::PairBatch::kLanes; ++l) put_constants(B, l, pp_[0]);
         // A uniform bed: its one radius, mass and inverse moment of inertia, for every lane.
-        const bool uni = ws.uniform && N > 0;
+        const bool uni = ws.uniform;
         if (uni) {
             B.uniform_r = p_.radius[0];
             B.uniform_m = p_.mass[0];
