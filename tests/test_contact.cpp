@@ -606,6 +606,61 @@ BedRun run_bed(bool vec, bool sorted, int nmat, hopper::RollingModel roll) {
 }
 }  // namespace
 
+// The scatter stage: the AVX-512 rows (eight lanes transposed, two 32-byte additions per
+// particle) against the scalar twin's, bit for bit, on a batch of 61 lanes (a tail that is not a
+// whole vector) with runs of one owner, partners repeated within a vector, and partners outside
+// the thread's rows (left to the caller as ghosts: their rows must stay untouched).
+TEST(PairBatch, ScatterStagesGiveTheScalarRows) {
+    using hopper::simd::PairBatch;
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    auto b = std::make_unique<PairBatch>();
+    constexpr std::uint32_t N = 40, lo = 4, hi = 30;
+    b->n = 61;
+    std::uint32_t owner = lo;
+    for (int l = 0; l < PairBatch::kLanes; ++l) {
+        if (rng() % 3 == 0 && owner + 1 < hi) ++owner;  // runs of one owner, as the list gives them
+        b->i[l] = owner;
+        b->j[l] = std::uint32_t(rng() % N);             // some below lo or past hi: ghosts
+        if (b->j[l] == owner) b->j[l] = (owner + 1) % N;
+        b->fx[l] = u(rng); b->fy[l] = u(rng); b->fz[l] = u(rng) * 1e-7;
+        b->tix[l] = u(rng) * 1e-3; b->tiy[l] = u(rng); b->tiz[l] = -0.0;
+        b->tjx[l] = u(rng) * 1e3; b->tjy[l] = u(rng); b->tjz[l] = u(rng);
+    }
+    // 64-byte aligned rows with a marker in the rows outside [lo, hi).
+    auto aligned = [](std::vector<double>& v) {
+        auto p = reinterpret_cast<std::uintptr_t>(v.data());
+        return reinterpret_cast<double*>((p + 63) & ~std::uintptr_t(63));
+    };
+    std::vector<double> a(8 * N + 8), c(8 * N + 8);
+    for (auto* v : {&a, &c})
+        for (std::uint32_t q = 0; q < N; ++q)
+            for (int k = 0; k < 8; ++k) aligned(*v)[8 * q + k] = (q < lo || q >= hi) ? 42.0 : 0.0;
+    hopper::simd::scatter_scalar(*b, aligned(a), lo, hi);
+    const auto& st = hopper::simd::stages(true);
+    std::printf("[measured] scatter stage %s\n", st.name);
+    st.scatter(*b, aligned(c), lo, hi);
+    const double* ra = aligned(a);
+    const double* rc = aligned(c);
+    EXPECT_EQ(std::memcmp(ra, rc, 8 * N * sizeof(double)), 0);
+    // The sums themselves: f on i, -f on j (own rows only), zero padding, markers kept.
+    for (std::uint32_t q = 0; q < N; ++q) {
+        double fx = 0;
+        for (int l = 0; l < b->n; ++l) {
+            if (b->i[l] == q) fx += b->fx[l];
+            if (b->j[l] == q && q >= lo && q < hi) fx -= b->fx[l];
+        }
+        if (q < lo || q >= hi) {
+            EXPECT_EQ(rc[8 * q], 42.0) << q;
+            continue;
+        }
+        EXPECT_NEAR(rc[8 * q], fx, 1e-12) << q;
+        EXPECT_EQ(rc[8 * q + 3], 0.0);
+        EXPECT_EQ(rc[8 * q + 7], 0.0);
+        EXPECT_FALSE(std::signbit(rc[8 * q + 3]));
+    }
+}
+
 // The same comparison for the other rolling models (EDEM's own-spin torque, the epsd spring
 // with its per-contact history through gather, store, pack, compaction and rebuilds).
 TEST(PairBatch, VectorStagesGiveTheScalarBitsForEveryRollingModel) {

@@ -133,8 +133,6 @@ struct Simulation::Workspace {
     std::vector<std::vector<std::uint32_t>> movers;
     /// The local list updates' grid.
     ReferenceGrid ref_grid;
-    /// The drift has zeroed the forces and torques for the force pass (no pass of its own).
-    bool forces_zeroed = false;
 
     /// Positions and radii as rows (x, y, z, r) for the AVX-512 pack (simd::PairSource::xr),
     /// written by the drift for the step's force pass (xr_fresh); a force pass after anything
@@ -162,6 +160,16 @@ struct Simulation::Workspace {
     double* vw_rows(std::size_t n) {
         if (vw.size() < 8 * n + 8) vw.resize(8 * n + 8);
         auto p = reinterpret_cast<std::uintptr_t>(vw.data());
+        return reinterpret_cast<double*>((p + 63) & ~std::uintptr_t(63));
+    }
+    /// The pair stage's force sums, per particle a row (fx, fy, fz, 0, tx, ty, tz, 0) of 64
+    /// bytes, 64-byte aligned (ft_rows()): each thread zeroes its rows, the scatter stage adds
+    /// the pairs' forces and torques, the force pass's closing stage moves them into the
+    /// particles' f and t (take_pair_forces) before the ghosts, the walls and the kick.
+    std::vector<double> ft;
+    double* ft_rows(std::size_t n) {
+        if (ft.size() < 8 * n + 8) ft.resize(8 * n + 8);
+        auto p = reinterpret_cast<std::uintptr_t>(ft.data());
         return reinterpret_cast<double*>((p + 63) & ~std::uintptr_t(63));
     }
     std::vector<Index> pair_owner;   ///< row of each listed pair (the pack walks the list flat)
@@ -192,7 +200,7 @@ struct Simulation::Workspace {
         nonfinite.assign(nbuf, 0);
     }
     std::size_t bytes() const {
-        std::size_t b = pair_owner.capacity() * sizeof(Index) + pair_seen.capacity() + (xr.capacity() + vw.capacity()) * sizeof(double) + perm_v.capacity() * sizeof(Vec3) +
+        std::size_t b = pair_owner.capacity() * sizeof(Index) + pair_seen.capacity() + (xr.capacity() + vw.capacity() + ft.capacity()) * sizeof(double) + perm_v.capacity() * sizeof(Vec3) +
                         perm_d.capacity() * sizeof(double) + perm_u16.capacity() * sizeof(std::uint16_t) +
                         perm_u32.capacity() * sizeof(std::uint32_t) + batch.size() * sizeof(simd::PairBatch);
         for (const auto& v : ghosts) b += v.capacity() * sizeof(Ghost);

@@ -17,13 +17,12 @@ std::size_t drift_scalar(const DriftArgs& a, std::size_t b, std::size_t e) {
     std::size_t moved = 0;
     for (std::size_t i = b; i < e; ++i) {
         const double hm = a.half * a.im[i], hi = a.half * a.ii[i];
-        double* v = a.v + 3 * i; double* w = a.w + 3 * i; double* f = a.f + 3 * i; double* t = a.t + 3 * i;
+        double* v = a.v + 3 * i; double* w = a.w + 3 * i; const double* f = a.f + 3 * i; const double* t = a.t + 3 * i;
         double* x = a.x + 3 * i; const double* x0 = a.x0 + 3 * i;
         double dd[3];
         for (int c = 0; c < 3; ++c) {
             v[c] = v[c] + hm * f[c];
             w[c] = w[c] + hi * t[c];
-            f[c] = 0.0; t[c] = 0.0;
             x[c] = x[c] + a.dt * v[c];
             dd[c] = x[c] - x0[c];
         }
@@ -43,12 +42,14 @@ bool kick_scalar(const KickArgs& a, std::size_t b, std::size_t e) {
     double bad = 0;
     for (std::size_t i = b; i < e; ++i) {
         const double m = a.m[i], hm = a.half * a.im[i], hi = a.half * a.ii[i];
+        const double* s = a.ft + 8 * i;
         double* f = a.f + 3 * i;
-        f[0] += m * a.gx; f[1] += m * a.gy; f[2] += m * a.gz;
+        f[0] = s[0] + m * a.gx; f[1] = s[1] + m * a.gy; f[2] = s[2] + m * a.gz;
         double* v = a.v + 3 * i;
         v[0] += hm * f[0]; v[1] += hm * f[1]; v[2] += hm * f[2];
         double* w = a.w + 3 * i;
-        const double* t = a.t + 3 * i;
+        double* t = a.t + 3 * i;
+        t[0] = s[4]; t[1] = s[5]; t[2] = s[6];
         w[0] += hi * t[0]; w[1] += hi * t[1]; w[2] += hi * t[2];
         bad += (v[0] - v[0]) + (v[1] - v[1]) + (v[2] - v[2]);  // NaN for a non-finite velocity
     }
@@ -104,7 +105,7 @@ static inline void store_rows8(__m512d v0, __m512d v1, __m512d v2, __m512d M, __
 
 HOPPER_AVX512_TARGET
 std::size_t drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e) {
-    const __m512d h = _mm512_set1_pd(a.half), dt = _mm512_set1_pd(a.dt), zero = _mm512_setzero_pd();
+    const __m512d h = _mm512_set1_pd(a.half), dt = _mm512_set1_pd(a.dt);
     std::size_t moved = 0;
     std::size_t i = b;
     for (; i + 8 <= e; i += 8) {
@@ -122,8 +123,6 @@ std::size_t drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e) {
         const __m512d w2 = _mm512_add_pd(_mm512_loadu_pd(a.w + o + 16), _mm512_mul_pd(n2, _mm512_loadu_pd(a.t + o + 16)));
         _mm512_storeu_pd(a.w + o, w0); _mm512_storeu_pd(a.w + o + 8, w1); _mm512_storeu_pd(a.w + o + 16, w2);
         if (a.vw) store_rows8(v0, v1, v2, _mm512_loadu_pd(a.m + i), w0, w1, w2, _mm512_loadu_pd(a.ii + i), a.vw + 8 * i);
-        _mm512_storeu_pd(a.f + o, zero); _mm512_storeu_pd(a.f + o + 8, zero); _mm512_storeu_pd(a.f + o + 16, zero);
-        _mm512_storeu_pd(a.t + o, zero); _mm512_storeu_pd(a.t + o + 8, zero); _mm512_storeu_pd(a.t + o + 16, zero);
         const __m512d x0 = _mm512_add_pd(_mm512_loadu_pd(a.x + o), _mm512_mul_pd(dt, v0));
         const __m512d x1 = _mm512_add_pd(_mm512_loadu_pd(a.x + o + 8), _mm512_mul_pd(dt, v1));
         const __m512d x2 = _mm512_add_pd(_mm512_loadu_pd(a.x + o + 16), _mm512_mul_pd(dt, v2));
@@ -154,6 +153,28 @@ std::size_t drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e) {
     return moved + drift_scalar(t, i, e);
 }
 
+// Eight rows (fx, fy, fz, 0, tx, ty, tz, 0) of 64 bytes (aligned) as the 24 doubles of eight
+// Vec3 of f (F0 F1 F2: fx0 fy0 fz0 fx1 ...) and eight of t.
+HOPPER_AVX512_TARGET
+static inline void rows_to_vec3(const double* rows, __m512d& F0, __m512d& F1, __m512d& F2, __m512d& T0, __m512d& T1,
+                                __m512d& T2) {
+    __m512d r[8];
+    for (int q = 0; q < 8; ++q) r[q] = _mm512_load_pd(rows + 8 * q);
+    // Rows q and q + 1 side by side: their f (elements 0-2 and 8-10) and t (4-6 and 12-14).
+    const __m512i fa = _mm512_setr_epi64(0, 1, 2, 8, 9, 10, 0, 0), ta = _mm512_setr_epi64(4, 5, 6, 12, 13, 14, 0, 0);
+    const __m512d f01 = _mm512_permutex2var_pd(r[0], fa, r[1]), t01 = _mm512_permutex2var_pd(r[0], ta, r[1]);
+    const __m512d f23 = _mm512_permutex2var_pd(r[2], fa, r[3]), t23 = _mm512_permutex2var_pd(r[2], ta, r[3]);
+    const __m512d f45 = _mm512_permutex2var_pd(r[4], fa, r[5]), t45 = _mm512_permutex2var_pd(r[4], ta, r[5]);
+    const __m512d f67 = _mm512_permutex2var_pd(r[6], fa, r[7]), t67 = _mm512_permutex2var_pd(r[6], ta, r[7]);
+    // 0-5 of the first pair, 0-1 of the second; 2-5 of the second, 0-3 of the third; 4-5 of the
+    // third, 0-5 of the fourth.
+    const __m512i k0 = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 8, 9), k1 = _mm512_setr_epi64(2, 3, 4, 5, 8, 9, 10, 11),
+                  k2 = _mm512_setr_epi64(4, 5, 8, 9, 10, 11, 12, 13);
+    F0 = _mm512_permutex2var_pd(f01, k0, f23); T0 = _mm512_permutex2var_pd(t01, k0, t23);
+    F1 = _mm512_permutex2var_pd(f23, k1, f45); T1 = _mm512_permutex2var_pd(t23, k1, t45);
+    F2 = _mm512_permutex2var_pd(f45, k2, f67); T2 = _mm512_permutex2var_pd(t45, k2, t67);
+}
+
 HOPPER_AVX512_TARGET
 bool kick_avx512(const KickArgs& a, std::size_t b, std::size_t e) {
     const __m512d h = _mm512_set1_pd(a.half);
@@ -169,17 +190,20 @@ bool kick_avx512(const KickArgs& a, std::size_t b, std::size_t e) {
         spread3(_mm512_mul_pd(h, _mm512_loadu_pd(a.im + i)), k0, k1, k2);
         spread3(_mm512_mul_pd(h, _mm512_loadu_pd(a.ii + i)), n0, n1, n2);
         const std::size_t o = 3 * i;
-        const __m512d f0 = _mm512_add_pd(_mm512_loadu_pd(a.f + o), _mm512_mul_pd(m0, g0));
-        const __m512d f1 = _mm512_add_pd(_mm512_loadu_pd(a.f + o + 8), _mm512_mul_pd(m1, g1));
-        const __m512d f2 = _mm512_add_pd(_mm512_loadu_pd(a.f + o + 16), _mm512_mul_pd(m2, g2));
+        __m512d s0, s1, s2, u0, u1, u2;
+        rows_to_vec3(a.ft + 8 * i, s0, s1, s2, u0, u1, u2);
+        const __m512d f0 = _mm512_add_pd(s0, _mm512_mul_pd(m0, g0));
+        const __m512d f1 = _mm512_add_pd(s1, _mm512_mul_pd(m1, g1));
+        const __m512d f2 = _mm512_add_pd(s2, _mm512_mul_pd(m2, g2));
         _mm512_storeu_pd(a.f + o, f0); _mm512_storeu_pd(a.f + o + 8, f1); _mm512_storeu_pd(a.f + o + 16, f2);
         const __m512d v0 = _mm512_add_pd(_mm512_loadu_pd(a.v + o), _mm512_mul_pd(k0, f0));
         const __m512d v1 = _mm512_add_pd(_mm512_loadu_pd(a.v + o + 8), _mm512_mul_pd(k1, f1));
         const __m512d v2 = _mm512_add_pd(_mm512_loadu_pd(a.v + o + 16), _mm512_mul_pd(k2, f2));
         _mm512_storeu_pd(a.v + o, v0); _mm512_storeu_pd(a.v + o + 8, v1); _mm512_storeu_pd(a.v + o + 16, v2);
-        _mm512_storeu_pd(a.w + o, _mm512_add_pd(_mm512_loadu_pd(a.w + o), _mm512_mul_pd(n0, _mm512_loadu_pd(a.t + o))));
-        _mm512_storeu_pd(a.w + o + 8, _mm512_add_pd(_mm512_loadu_pd(a.w + o + 8), _mm512_mul_pd(n1, _mm512_loadu_pd(a.t + o + 8))));
-        _mm512_storeu_pd(a.w + o + 16, _mm512_add_pd(_mm512_loadu_pd(a.w + o + 16), _mm512_mul_pd(n2, _mm512_loadu_pd(a.t + o + 16))));
+        _mm512_storeu_pd(a.t + o, u0); _mm512_storeu_pd(a.t + o + 8, u1); _mm512_storeu_pd(a.t + o + 16, u2);
+        _mm512_storeu_pd(a.w + o, _mm512_add_pd(_mm512_loadu_pd(a.w + o), _mm512_mul_pd(n0, u0)));
+        _mm512_storeu_pd(a.w + o + 8, _mm512_add_pd(_mm512_loadu_pd(a.w + o + 8), _mm512_mul_pd(n1, u1)));
+        _mm512_storeu_pd(a.w + o + 16, _mm512_add_pd(_mm512_loadu_pd(a.w + o + 16), _mm512_mul_pd(n2, u2)));
         // NaN for a non-finite velocity.
         bad = _mm512_add_pd(bad, _mm512_add_pd(_mm512_sub_pd(v0, v0), _mm512_add_pd(_mm512_sub_pd(v1, v1), _mm512_sub_pd(v2, v2))));
     }

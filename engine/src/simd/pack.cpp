@@ -107,6 +107,20 @@ double store_scalar(const PairBatch& b, double* hist, double* rhist, double maxo
     return maxov;
 }
 
+void scatter_scalar(const PairBatch& b, double* ft, std::uint32_t lo, std::uint32_t hi) {
+    for (int m = 0; m < b.n; ++m) {
+        double* a = ft + 8 * std::size_t(b.i[m]);
+        a[0] += b.fx[m]; a[1] += b.fy[m]; a[2] += b.fz[m];
+        a[4] += b.tix[m]; a[5] += b.tiy[m]; a[6] += b.tiz[m];
+        const std::uint32_t j = b.j[m];
+        if (j >= lo && j < hi) {
+            double* c = ft + 8 * std::size_t(j);
+            c[0] -= b.fx[m]; c[1] -= b.fy[m]; c[2] -= b.fz[m];
+            c[4] += b.tjx[m]; c[5] += b.tjy[m]; c[6] += b.tjz[m];
+        }
+    }
+}
+
 // ---- AVX-512 stages ---------------------------------------------------------------------------
 
 #ifdef HOPPER_SIMD_AVX512
@@ -349,5 +363,48 @@ double store_avx512(const PairBatch& b, double* hist, double* rhist, double maxo
 }
 
 #endif  // HOPPER_SIMD_AVX512
+
+#ifdef HOPPER_SIMD_AVX512
+// Eight lanes at a time turned into eight rows (fx, fy, fz, 0, tx, ty, tz, 0) for i and eight
+// for j (-f, t_j): one 64-byte load, add and store per particle instead of six scalar ones.
+// The zero columns add zeros (and -0 to a zero on j's side: +0 either way).
+HOPPER_AVX512_TARGET
+void scatter_avx512(const PairBatch& b, double* ft, std::uint32_t lo, std::uint32_t hi) {
+    const __m512d zero = _mm512_setzero_pd();
+    const __m512d sign = _mm512_set1_pd(-0.0);
+    for (int m0 = 0; m0 < b.n; m0 += 8) {
+        __m512d o[4], p[4], q[4];
+        transpose_halves(_mm512_loadu_pd(b.fx + m0), _mm512_loadu_pd(b.fy + m0), _mm512_loadu_pd(b.fz + m0), zero, o[0], o[1],
+                         o[2], o[3]);
+        transpose_halves(_mm512_loadu_pd(b.tix + m0), _mm512_loadu_pd(b.tiy + m0), _mm512_loadu_pd(b.tiz + m0), zero, p[0],
+                         p[1], p[2], p[3]);
+        transpose_halves(_mm512_loadu_pd(b.tjx + m0), _mm512_loadu_pd(b.tjy + m0), _mm512_loadu_pd(b.tjz + m0), zero, q[0],
+                         q[1], q[2], q[3]);
+        // Lane k's rows in the low halves of o[k] (f), p[k] (t_i), q[k] (t_j), lane k + 4's in
+        // the high halves: two 32-byte additions per particle (a 64-byte store read back by the
+        // next lane of the same particle waits for the store on this CPU; 32-byte ones forward).
+        __m256d fi[8], ti[8], fj[8], tj[8];
+        for (int k = 0; k < 4; ++k) {
+            const __m512d neg = _mm512_xor_pd(o[k], sign);
+            fi[k] = _mm512_castpd512_pd256(o[k]); fi[k + 4] = _mm512_extractf64x4_pd(o[k], 1);
+            ti[k] = _mm512_castpd512_pd256(p[k]); ti[k + 4] = _mm512_extractf64x4_pd(p[k], 1);
+            fj[k] = _mm512_castpd512_pd256(neg); fj[k + 4] = _mm512_extractf64x4_pd(neg, 1);
+            tj[k] = _mm512_castpd512_pd256(q[k]); tj[k + 4] = _mm512_extractf64x4_pd(q[k], 1);
+        }
+        const int nl = std::min(8, b.n - m0);
+        for (int l = 0; l < nl; ++l) {
+            double* a = ft + 8 * std::size_t(b.i[m0 + l]);
+            _mm256_store_pd(a, _mm256_add_pd(_mm256_load_pd(a), fi[l]));
+            _mm256_store_pd(a + 4, _mm256_add_pd(_mm256_load_pd(a + 4), ti[l]));
+            const std::uint32_t j = b.j[m0 + l];
+            if (j >= lo && j < hi) {
+                double* c = ft + 8 * std::size_t(j);
+                _mm256_store_pd(c, _mm256_add_pd(_mm256_load_pd(c), fj[l]));
+                _mm256_store_pd(c + 4, _mm256_add_pd(_mm256_load_pd(c + 4), tj[l]));
+            }
+        }
+    }
+}
+#endif
 
 }  // namespace hopper::simd

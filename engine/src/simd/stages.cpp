@@ -13,6 +13,7 @@ Stages vector_stages() {
         s.pack = &pack_avx512;
         s.gather = &gather_avx512;
         s.store = &store_avx512;
+        s.scatter = &scatter_avx512;
         s.drift = &drift_avx512;
         s.kick = &kick_avx512;
         s.run_scan = &run_scan_avx512;

@@ -9,6 +9,7 @@
 //   pack      pack.cpp      listed pairs -> the touching ones into a contact batch
 //   gather    pack.cpp      the packed contacts' velocities, masses, springs
 //   store     pack.cpp      springs back to their pairs, the largest overlap
+//   scatter   pack.cpp      the forces and torques into the thread's rows of force sums
 //   drift     integrate.cpp half kick and drift, the skin check
 //   kick      integrate.cpp gravity and the closing half kick
 //   run_scan  run_scan.cpp  the neighbour search over a run of cells
@@ -79,6 +80,12 @@ using PairGatherFn = void (*)(PairBatch& b, const BodySource& src);
 /// where none does).
 using PairStoreFn = double (*)(const PairBatch& b, double* hist, double* rhist, double maxov, int& at);
 
+/// Scatter stage: adds the batch's lanes [0, n) to the rows of force sums (Workspace::ft: per
+/// particle fx, fy, fz, 0, tx, ty, tz, 0, 64-byte aligned): to i's row f and t_i, to j's row -f
+/// and t_j where j lies in [lo, hi) (the thread's own rows; the caller keeps the others as
+/// ghosts), lane after lane, i before j: each sum's terms in the order the lanes give.
+using PairScatterFn = void (*)(const PairBatch& b, double* ft, std::uint32_t lo, std::uint32_t hi);
+
 /// One particle's row of the pack (x, y, z, r: Workspace::xr) and of the gather (vx, vy, vz, m,
 /// wx, wy, wz, 1/I: Workspace::vw), as the drift writes them (its AVX-512 stage: store_rows4,
 /// store_rows8) and the pair pass where the drift did not.
@@ -88,7 +95,7 @@ inline void put_vw_row(double* q, const double* v, double m, const double* w, do
     q[4] = w[0]; q[5] = w[1]; q[6] = w[2]; q[7] = ii;
 }
 
-/// Drift of the particles [b, e): v += dt/2 f/m, w += dt/2 t/I, f = t = 0, x += dt v (and,
+/// Drift of the particles [b, e): v += dt/2 f/m, w += dt/2 t/I, x += dt v (and,
 /// with xr, the rows x, y, z, r of the new positions and the radii r for the pack; with vw,
 /// the rows vx, vy, vz, m, wx, wy, wz, 1/I of the new velocities for the gather); returns
 /// how many have moved further from their position at the build than their share of the skin
@@ -107,11 +114,13 @@ struct DriftArgs {
 };
 using DriftFn = std::size_t (*)(const DriftArgs& a, std::size_t b, std::size_t e);
 
-/// Gravity and the closing half kick of the particles [b, e): f += m g, v += dt/2 f/m,
-/// w += dt/2 t/I; returns whether a velocity is not finite.
+/// Gravity and the closing half kick of the particles [b, e): f = (the force pass's sum) + m g,
+/// t = (its torque), v += dt/2 f/m, w += dt/2 t/I; the sums are read from the rows ft (fx, fy,
+/// fz, 0, tx, ty, tz, 0: Workspace::ft); returns whether a velocity is not finite.
 struct KickArgs {
     double* f;
-    const double* t;
+    double* t;
+    const double* ft;
     double *v, *w;
     const double *m, *im, *ii;
     double gx, gy, gz, half;
@@ -130,6 +139,7 @@ using RunScanFn = std::size_t (*)(const double* x, const double* e, std::uint32_
 std::uint32_t pack_scalar(PairBatch& b, const PairSource& src, std::uint32_t k, std::uint32_t kend);
 void gather_scalar(PairBatch& b, const BodySource& src);
 double store_scalar(const PairBatch& b, double* hist, double* rhist, double maxov, int& at);
+void scatter_scalar(const PairBatch& b, double* ft, std::uint32_t lo, std::uint32_t hi);
 std::size_t drift_scalar(const DriftArgs& a, std::size_t b, std::size_t e);
 bool kick_scalar(const KickArgs& a, std::size_t b, std::size_t e);
 std::size_t run_scan_scalar(const double* x, const double* e, std::uint32_t qb, std::uint32_t qe, std::uint32_t i,
@@ -141,6 +151,7 @@ std::size_t run_scan_scalar(const double* x, const double* e, std::uint32_t qb, 
 std::uint32_t pack_avx512(PairBatch& b, const PairSource& src, std::uint32_t k, std::uint32_t kend);
 void gather_avx512(PairBatch& b, const BodySource& src);
 double store_avx512(const PairBatch& b, double* hist, double* rhist, double maxov, int& at);
+void scatter_avx512(const PairBatch& b, double* ft, std::uint32_t lo, std::uint32_t hi);
 std::size_t drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e);
 bool kick_avx512(const KickArgs& a, std::size_t b, std::size_t e);
 std::size_t run_scan_avx512(const double* x, const double* e, std::uint32_t qb, std::uint32_t qe, std::uint32_t i,
@@ -152,6 +163,7 @@ struct Stages {
     PairPackFn pack = &pack_scalar;          ///< no periodic axis
     PairGatherFn gather = &gather_scalar;
     PairStoreFn store = &store_scalar;
+    PairScatterFn scatter = &scatter_scalar;
     DriftFn drift = &drift_scalar;
     KickFn kick = &kick_scalar;
     RunScanFn run_scan = &run_scan_scalar;
