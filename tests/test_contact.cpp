@@ -6,6 +6,7 @@
 #include "simd/batch.h"
 #include "simd/cpu.h"
 #include "simd/stages.h"
+#include "sim/workspace.h"
 
 #include <cstring>
 #include <random>
@@ -671,6 +672,25 @@ TEST(PairBatch, VectorStagesGiveTheScalarBitsForEveryRollingModel) {
                     (unsigned long long)b.hash);
         EXPECT_GT(b.contacts, 250u);
         EXPECT_EQ(a.hash, b.hash) << hopper::rolling_model_name(roll);
+    }
+}
+
+// The two ways the force pass sums its forces (rows of force sums below
+// detail::force_rows_max particles; above it the pairs, ghosts and walls add to f and t, which
+// the drift zeroes) give the same bits: the raining bed both ways, with its rebuilds, sorting
+// and removals, two materials, two threads (the ghosts), scalar and vector stages.
+TEST(PairBatch, ForceRowsGiveTheDirectSumsBits) {
+    const std::size_t keep = hopper::detail::force_rows_max;
+    for (int vec = 0; vec < 2; ++vec) {
+        hopper::detail::force_rows_max = keep;
+        const BedRun a = run_bed(vec == 1, true, 2, hopper::RollingModel::own_spin);
+        hopper::detail::force_rows_max = 0;
+        const BedRun b = run_bed(vec == 1, true, 2, hopper::RollingModel::own_spin);
+        hopper::detail::force_rows_max = keep;
+        std::printf("[measured] %s stages: state hash with force rows %016llx, direct %016llx (%zu contacts)\n",
+                    vec ? "vector" : "scalar", (unsigned long long)a.hash, (unsigned long long)b.hash, a.contacts);
+        EXPECT_GT(a.contacts, 250u);
+        EXPECT_EQ(a.hash, b.hash);
     }
 }
 

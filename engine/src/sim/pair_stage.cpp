@@ -35,7 +35,9 @@ struct PairRows {
     const std::uint16_t* MAT;
     std::size_t nm;
     double dt;
-    double* ft;                 ///< the rows of force sums (Workspace::ft)
+    double* ft;                 ///< the rows of force sums (Workspace::ft), null: f and t directly
+    Vec3* F;                    ///< the particles' forces and torques (without ft rows)
+    Vec3* Tq;
     double* FS;                 ///< force sums (force recording), else null
     double* hist;               ///< springs, else null
     double* rhist;              ///< rolling springs (RollingModel::epsd), else null
@@ -99,6 +101,61 @@ struct PairRows {
         }
     }
 
+    // The scatter into the rows of force sums: the thread's own rows in the stage, the others'
+    // as ghosts (and the force sums), lane after lane as the stage takes them.
+    template <bool Rec>
+    void scatter_rows(int n) {
+        st.scatter(B, ft, std::uint32_t(lo), std::uint32_t(hi));
+        const simd::PairBatch& R = B;
+        double* __restrict fs = FS;
+        const Index blo = lo, bhi = hi;
+        for (int l = 0; l < n; ++l) {
+            const Index i = R.i[l], j = R.j[l];
+            const bool own = j >= blo && j < bhi;
+            if (!Rec && own) continue;
+            const double fx = R.fx[l], fy = R.fy[l], fz = R.fz[l];
+            double fm = 0;
+            if constexpr (Rec) { fm = Vec3(fx, fy, fz).norm(); fs[i] += fm; }
+            if (own) {
+                if constexpr (Rec) fs[j] += fm;
+            } else {
+                ghosts->push_back(ContactGhost{j, Vec3(-fx, -fy, -fz), Vec3(R.tjx[l], R.tjy[l], R.tjz[l]), fm});
+            }
+        }
+    }
+
+    // The scatter into the particles' f and t (a bed above detail::force_rows_max), its
+    // pointers held in registers (a store through F may alias any double, so members and the
+    // batch's address would be read again after each).
+    template <bool Rec>
+    void scatter_direct(int n) {
+        const simd::PairBatch& R = B;
+        double* __restrict f3 = reinterpret_cast<double*>(F);
+        double* __restrict t3 = reinterpret_cast<double*>(Tq);
+        double* __restrict fs = FS;
+        const Index blo = lo, bhi = hi;
+        for (int l = 0; l < n; ++l) {
+            const Index i = R.i[l], j = R.j[l];
+            const double fx = R.fx[l], fy = R.fy[l], fz = R.fz[l];
+            const double tjx = R.tjx[l], tjy = R.tjy[l], tjz = R.tjz[l];
+            double* fi = f3 + 3 * std::size_t(i);
+            double* ti = t3 + 3 * std::size_t(i);
+            fi[0] += fx; fi[1] += fy; fi[2] += fz;
+            ti[0] += R.tix[l]; ti[1] += R.tiy[l]; ti[2] += R.tiz[l];
+            double fm = 0;
+            if constexpr (Rec) { fm = Vec3(fx, fy, fz).norm(); fs[i] += fm; }
+            if (j >= blo && j < bhi) {
+                double* fj = f3 + 3 * std::size_t(j);
+                double* tj = t3 + 3 * std::size_t(j);
+                fj[0] -= fx; fj[1] -= fy; fj[2] -= fz;
+                tj[0] += tjx; tj[1] += tjy; tj[2] += tjz;
+                if constexpr (Rec) fs[j] += fm;
+            } else {
+                ghosts->push_back(ContactGhost{j, Vec3(-fx, -fy, -fz), Vec3(tjx, tjy, tjz), fm});
+            }
+        }
+    }
+
     template <bool Rec>
     void flush() {
         if (npf && B.n) prefetch_to(std::size_t(B.i[B.n - 1]) + ahead);
@@ -128,25 +185,8 @@ struct PairRows {
         int at = -1;
         const double r = st.store(B, hist, rhist, maxov, at);
         if (at >= 0) { maxov = r; maxat = B.ri[at] < B.rj[at] ? B.i[at] : B.j[at]; }
-        // The scatter: the thread's own rows in the stage, the others' as ghosts (and the force
-        // sums), lane after lane as the stage takes them.
-        st.scatter(B, ft, std::uint32_t(lo), std::uint32_t(hi));
-        const simd::PairBatch& R = B;
-        double* __restrict fs = FS;
-        const Index blo = lo, bhi = hi;
-        for (int l = 0; l < n; ++l) {
-            const Index i = R.i[l], j = R.j[l];
-            const bool own = j >= blo && j < bhi;
-            if (!Rec && own) continue;
-            const double fx = R.fx[l], fy = R.fy[l], fz = R.fz[l];
-            double fm = 0;
-            if constexpr (Rec) { fm = Vec3(fx, fy, fz).norm(); fs[i] += fm; }
-            if (own) {
-                if constexpr (Rec) fs[j] += fm;
-            } else {
-                ghosts->push_back(ContactGhost{j, Vec3(-fx, -fy, -fz), Vec3(R.tjx[l], R.tjy[l], R.tjz[l]), fm});
-            }
-        }
+        if (ft) scatter_rows<Rec>(n);
+        else scatter_direct<Rec>(n);
         ncont += std::size_t(n);
         B.n = 0;
     }
@@ -212,14 +252,18 @@ void Simulation::pair_pass(const PairPassArgs& a) {
     const std::size_t nm = model_.materials.size();
     const Vec3 L = model_.domain.length();
     const bool rec = parts_.record_force && !ledger;
-    // The pair forces' rows (each thread zeroes its own).
-    double* ft = ledger ? nullptr : ws.ft_rows(N);
+    // The rows of force sums (each thread zeroes its own), or, above their size, f and t
+    // directly (the step's drift has zeroed them; a pass with no drift before zeroes them here).
+    double* ft = !ledger && ws.force_rows(N) ? ws.ft_rows(N) : nullptr;
+    const bool zero = !ledger && !ft && !ws.forces_zeroed;
+    if (!ledger) ws.forces_zeroed = false;
     for_rows(N, [&](std::size_t b, std::size_t e, int tid) {
         // Each thread owns the rows [b, e): it writes the forces of its own particles directly
         // and keeps what it adds to other threads' particles as ghosts, applied by their owner
         // in the ghost_merge stage in thread order (race-free, and deterministic for a thread
         // count).
-        if (!ledger) std::fill(ft + 8 * b, ft + 8 * e, 0.0);
+        if (ft) std::fill(ft + 8 * b, ft + 8 * e, 0.0);
+        if (zero) for (std::size_t i = b; i < e; ++i) { p_.f[i].setZero(); p_.t[i].setZero(); }
         if (rec) std::fill(p_.force_sum.begin() + std::ptrdiff_t(b), p_.force_sum.begin() + std::ptrdiff_t(e), 0.0);
         // A thread-local vector (its capacity kept in the workspace between passes), so that
         // the two threads' push_backs do not write the headers of ghosts[0] and ghosts[1],
@@ -239,7 +283,7 @@ void Simulation::pair_pass(const PairPassArgs& a) {
             B.uniform_ii = p_.inv_inertia[0];
         }
         PairRows rows{B, *ws.stages, ws.pack, uni ? ws.uniform_kernel : ws.kernel, {}, {}, pp_.data(), p_.material.data(), nm, model_.dt,
-                      ft, rec ? p_.force_sum.data() : nullptr, a.hist, a.rhist, Index(b), Index(e), &ghosts};
+                      ft, p_.f.data(), p_.t.data(), rec ? p_.force_sum.data() : nullptr, a.hist, a.rhist, Index(b), Index(e), &ghosts};
         PairLedgerInputs led;
         if (ledger) { led = *a.ledger; rows.ledger = &led; }
         rows.src.x = raw(p_.x); rows.src.r = p_.radius.data(); rows.src.xr = xr;
@@ -268,7 +312,11 @@ void Simulation::pair_pass(const PairPassArgs& a) {
             add(a.w, sizeof(Vec3), N);
             add(p_.mass.data(), sizeof(double), N);
             add(p_.inv_inertia.data(), sizeof(double), N);
-            add(ft, 8 * sizeof(double), e);
+            if (ft) add(ft, 8 * sizeof(double), e);
+            else {
+                add(p_.f.data(), sizeof(Vec3), e);
+                add(p_.t.data(), sizeof(Vec3), e);
+            }
             rows.ahead = ws.pair_ahead;
             rows.pf_row = b;
         }

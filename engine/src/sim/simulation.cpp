@@ -132,6 +132,7 @@ void Simulation::set_materials(const std::vector<Material>& particles, const Mat
 
 void Simulation::refresh_forces() {
     need_rebuild_ = true;
+    ws_->forces_zeroed = false;  // not after a drift: the force pass zeroes them itself
     compute_forces();
     reset_energy_guard();  // the state was edited from outside (particles added, moved)
 }

@@ -38,7 +38,8 @@ void Simulation::drift() {
     // share of the skin. The rows of the force passes: each thread drifts the particles whose
     // forces it writes (a particle's data crossing between the two cores costs more than the
     // drift itself). The force pass sums its forces in rows of its own (Workspace::ft), which
-    // the closing stage moves into f and t: nothing here to zero.
+    // the closing stage moves into f and t; above the rows' size it adds to f and t, which the
+    // drift then zeroes.
     const auto t0 = Clock::now();
     const std::size_t N = p_.size();
     const double* share = share_.size() == N ? share_.data() : nullptr;
@@ -49,6 +50,8 @@ void Simulation::drift() {
     da.trigger = 0.25 * skin_ * skin_;  // (skin/2)^2
     da.half = 0.5 * model_.dt;
     da.dt = model_.dt;
+    const bool zero = !ws_->force_rows(N);
+    da.zero = zero;
     // The pack's rows of positions and radii, written as the positions change.
     const bool rows = ws_->pack_rows();
     if (rows) { da.xr = ws_->xr_rows(N); da.r = p_.radius.data(); }
@@ -71,6 +74,7 @@ void Simulation::drift() {
         ws_->nmovers[std::size_t(tid)] = stage(a, b, e);
     });
     for (std::size_t n : ws_->nmovers) skin_used_ |= (n != 0);
+    ws_->forces_zeroed = zero;
     ws_->xr_fresh = rows;
     ws_->vw_fresh = body;
     time_ += model_.dt;
@@ -123,14 +127,19 @@ void Simulation::merge_ghosts(std::size_t b, std::size_t e, int tid) {
     const int nbuf = int(ws_->max_overlap.size());
     if (nbuf <= 1) return;
     const bool rec = parts_.record_force;
-    double* ft = ws_->ft_rows(p_.size());
+    double* ft = ws_->force_rows(p_.size()) ? ws_->ft_rows(p_.size()) : nullptr;
     for (int t = 0; t < nbuf; ++t) {
         if (t == tid) continue;  // a thread's own ghosts lie outside its block
         for (const ContactGhost& gh : ws_->ghosts[t])
             if (gh.j >= b && gh.j < e) {
-                double* a = ft + 8 * std::size_t(gh.j);
-                a[0] += gh.f.x(); a[1] += gh.f.y(); a[2] += gh.f.z();
-                a[4] += gh.t.x(); a[5] += gh.t.y(); a[6] += gh.t.z();
+                if (ft) {
+                    double* a = ft + 8 * std::size_t(gh.j);
+                    a[0] += gh.f.x(); a[1] += gh.f.y(); a[2] += gh.f.z();
+                    a[4] += gh.t.x(); a[5] += gh.t.y(); a[6] += gh.t.z();
+                } else {
+                    p_.f[gh.j] += gh.f;
+                    p_.t[gh.j] += gh.t;
+                }
                 if (rec) p_.force_sum[gh.j] += gh.fs;
             }
     }
@@ -141,7 +150,7 @@ void Simulation::gravity_and_kick(std::size_t b, std::size_t e, int tid) {
     if (b >= e) return;
     simd::KickArgs ka;
     ka.f = raw(p_.f); ka.t = raw(p_.t); ka.v = raw(p_.v); ka.w = raw(p_.w);
-    ka.ft = ws_->ft_rows(p_.size());
+    ka.ft = ws_->force_rows(p_.size()) ? ws_->ft_rows(p_.size()) : nullptr;
     ka.m = p_.mass.data(); ka.im = p_.inv_mass.data(); ka.ii = p_.inv_inertia.data();
     ka.gx = model_.gravity.x(); ka.gy = model_.gravity.y(); ka.gz = model_.gravity.z();
     ka.half = 0.5 * model_.dt;
@@ -152,9 +161,17 @@ void Simulation::gravity(std::size_t b, std::size_t e, int) {
     if (b >= e) return;
     double* F = raw(p_.f);
     double* T = raw(p_.t);
-    const double* ft = ws_->ft_rows(p_.size());
     const double* M = p_.mass.data();
     const double gx = model_.gravity.x(), gy = model_.gravity.y(), gz = model_.gravity.z();
+    if (!ws_->force_rows(p_.size())) {
+        for (std::size_t i = b; i < e; ++i) {
+            const double m = M[i];
+            double* f = F + 3 * i;
+            f[0] += m * gx; f[1] += m * gy; f[2] += m * gz;
+        }
+        return;
+    }
+    const double* ft = ws_->ft_rows(p_.size());
     for (std::size_t i = b; i < e; ++i) {
         const double m = M[i];
         const double* a = ft + 8 * i;

@@ -39,7 +39,8 @@ void Simulation::wall_contacts(std::size_t b, std::size_t e, int tid) {
     simd::PairBatch& B = *ws_->batch[std::size_t(tid)];  // the pair stage is done with it
     const simd::PairBatchFn kernel = ws_->wall_kernel;
     B.n = 0;
-    double* ft = ws_->ft_rows(p_.size());  // the force pass's sums (Workspace::ft)
+    // The force pass's sums (Workspace::ft), or f and t directly above the rows' size.
+    double* ft = ws_->force_rows(p_.size()) ? ws_->ft_rows(p_.size()) : nullptr;
     auto flush = [&] {
         // Whole vectors, as the pair stage's (a contact's forces do not depend on where in a
         // batch it lands; the lanes past n hold earlier inputs, their results are not read).
@@ -49,9 +50,14 @@ void Simulation::wall_contacts(std::size_t b, std::size_t e, int tid) {
         B.n = n;
         for (int l = 0; l < B.n; ++l) {
             const std::size_t i = B.i[l], k = B.k[l];
-            double* a = ft + 8 * i;
-            a[0] += B.fx[l]; a[1] += B.fy[l]; a[2] += B.fz[l];
-            a[4] += B.tix[l]; a[5] += B.tiy[l]; a[6] += B.tiz[l];
+            if (ft) {
+                double* a = ft + 8 * i;
+                a[0] += B.fx[l]; a[1] += B.fy[l]; a[2] += B.fz[l];
+                a[4] += B.tix[l]; a[5] += B.tiy[l]; a[6] += B.tiz[l];
+            } else {
+                p_.f[i] += Vec3(B.fx[l], B.fy[l], B.fz[l]);
+                p_.t[i] += Vec3(B.tix[l], B.tiy[l], B.tiz[l]);
+            }
             if constexpr (Rec) p_.force_sum[i] += Vec3(B.fx[l], B.fy[l], B.fz[l]).norm();
             if constexpr (Tang) wlist_.hist[k] = Vec3(B.hx[l], B.hy[l], B.hz[l]);
             if constexpr (Roll == RollingModel::epsd) wlist_.rhist[k] = Vec3(B.rhx[l], B.rhy[l], B.rhz[l]);

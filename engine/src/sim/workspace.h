@@ -99,6 +99,12 @@ struct Simulation::PairPassArgs {
     std::vector<ContactDissipation>* sums = nullptr;
 };
 
+namespace detail {
+/// The largest bed whose force pass sums into rows (Workspace::ft, force_rows()); a variable
+/// so that tests can run small beds both ways (tests/test_contact.cpp).
+inline std::size_t force_rows_max = 65536;
+}  // namespace detail
+
 struct Simulation::Workspace {
     // Chosen by setup_constants() for the parts the scene uses.
     simd::PairBatchFn kernel = nullptr;            ///< the contact kernel (Tang, Roll, Clamp)
@@ -167,6 +173,13 @@ struct Simulation::Workspace {
     /// the pairs' forces and torques, the force pass's closing stage moves them into the
     /// particles' f and t (take_pair_forces) before the ghosts, the walls and the kick.
     std::vector<double> ft;
+    /// The rows pay where the bed's data stay in the caches (bench.toml: 2 to 4 % less time per
+    /// particle-step); at paper-mono's 182,572 particles they cost 3 to 5 % more (their extra
+    /// 64 bytes per particle zeroed, scattered to and read back each step): above this size the
+    /// pairs, ghosts and walls add to f and t directly, which the drift zeroes.
+    static bool force_rows(std::size_t n) { return n <= detail::force_rows_max; }
+    /// The drift has zeroed the forces and torques for a force pass without rows.
+    bool forces_zeroed = false;
     double* ft_rows(std::size_t n) {
         if (ft.size() < 8 * n + 8) ft.resize(8 * n + 8);
         auto p = reinterpret_cast<std::uintptr_t>(ft.data());

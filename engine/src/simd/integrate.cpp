@@ -17,12 +17,13 @@ std::size_t drift_scalar(const DriftArgs& a, std::size_t b, std::size_t e) {
     std::size_t moved = 0;
     for (std::size_t i = b; i < e; ++i) {
         const double hm = a.half * a.im[i], hi = a.half * a.ii[i];
-        double* v = a.v + 3 * i; double* w = a.w + 3 * i; const double* f = a.f + 3 * i; const double* t = a.t + 3 * i;
+        double* v = a.v + 3 * i; double* w = a.w + 3 * i; double* f = a.f + 3 * i; double* t = a.t + 3 * i;
         double* x = a.x + 3 * i; const double* x0 = a.x0 + 3 * i;
         double dd[3];
         for (int c = 0; c < 3; ++c) {
             v[c] = v[c] + hm * f[c];
             w[c] = w[c] + hi * t[c];
+            if (a.zero) { f[c] = 0.0; t[c] = 0.0; }
             x[c] = x[c] + a.dt * v[c];
             dd[c] = x[c] - x0[c];
         }
@@ -42,14 +43,18 @@ bool kick_scalar(const KickArgs& a, std::size_t b, std::size_t e) {
     double bad = 0;
     for (std::size_t i = b; i < e; ++i) {
         const double m = a.m[i], hm = a.half * a.im[i], hi = a.half * a.ii[i];
-        const double* s = a.ft + 8 * i;
         double* f = a.f + 3 * i;
-        f[0] = s[0] + m * a.gx; f[1] = s[1] + m * a.gy; f[2] = s[2] + m * a.gz;
+        double* t = a.t + 3 * i;
+        if (a.ft) {
+            const double* s = a.ft + 8 * i;
+            f[0] = s[0] + m * a.gx; f[1] = s[1] + m * a.gy; f[2] = s[2] + m * a.gz;
+            t[0] = s[4]; t[1] = s[5]; t[2] = s[6];
+        } else {
+            f[0] += m * a.gx; f[1] += m * a.gy; f[2] += m * a.gz;
+        }
         double* v = a.v + 3 * i;
         v[0] += hm * f[0]; v[1] += hm * f[1]; v[2] += hm * f[2];
         double* w = a.w + 3 * i;
-        double* t = a.t + 3 * i;
-        t[0] = s[4]; t[1] = s[5]; t[2] = s[6];
         w[0] += hi * t[0]; w[1] += hi * t[1]; w[2] += hi * t[2];
         bad += (v[0] - v[0]) + (v[1] - v[1]) + (v[2] - v[2]);  // NaN for a non-finite velocity
     }
@@ -122,6 +127,11 @@ std::size_t drift_avx512(const DriftArgs& a, std::size_t b, std::size_t e) {
         const __m512d w1 = _mm512_add_pd(_mm512_loadu_pd(a.w + o + 8), _mm512_mul_pd(n1, _mm512_loadu_pd(a.t + o + 8)));
         const __m512d w2 = _mm512_add_pd(_mm512_loadu_pd(a.w + o + 16), _mm512_mul_pd(n2, _mm512_loadu_pd(a.t + o + 16)));
         _mm512_storeu_pd(a.w + o, w0); _mm512_storeu_pd(a.w + o + 8, w1); _mm512_storeu_pd(a.w + o + 16, w2);
+        if (a.zero) {
+            const __m512d zero = _mm512_setzero_pd();
+            _mm512_storeu_pd(a.f + o, zero); _mm512_storeu_pd(a.f + o + 8, zero); _mm512_storeu_pd(a.f + o + 16, zero);
+            _mm512_storeu_pd(a.t + o, zero); _mm512_storeu_pd(a.t + o + 8, zero); _mm512_storeu_pd(a.t + o + 16, zero);
+        }
         if (a.vw) store_rows8(v0, v1, v2, _mm512_loadu_pd(a.m + i), w0, w1, w2, _mm512_loadu_pd(a.ii + i), a.vw + 8 * i);
         const __m512d x0 = _mm512_add_pd(_mm512_loadu_pd(a.x + o), _mm512_mul_pd(dt, v0));
         const __m512d x1 = _mm512_add_pd(_mm512_loadu_pd(a.x + o + 8), _mm512_mul_pd(dt, v1));
@@ -191,7 +201,11 @@ bool kick_avx512(const KickArgs& a, std::size_t b, std::size_t e) {
         spread3(_mm512_mul_pd(h, _mm512_loadu_pd(a.ii + i)), n0, n1, n2);
         const std::size_t o = 3 * i;
         __m512d s0, s1, s2, u0, u1, u2;
-        rows_to_vec3(a.ft + 8 * i, s0, s1, s2, u0, u1, u2);
+        if (a.ft) rows_to_vec3(a.ft + 8 * i, s0, s1, s2, u0, u1, u2);
+        else {
+            s0 = _mm512_loadu_pd(a.f + o); s1 = _mm512_loadu_pd(a.f + o + 8); s2 = _mm512_loadu_pd(a.f + o + 16);
+            u0 = _mm512_loadu_pd(a.t + o); u1 = _mm512_loadu_pd(a.t + o + 8); u2 = _mm512_loadu_pd(a.t + o + 16);
+        }
         const __m512d f0 = _mm512_add_pd(s0, _mm512_mul_pd(m0, g0));
         const __m512d f1 = _mm512_add_pd(s1, _mm512_mul_pd(m1, g1));
         const __m512d f2 = _mm512_add_pd(s2, _mm512_mul_pd(m2, g2));
@@ -200,7 +214,7 @@ bool kick_avx512(const KickArgs& a, std::size_t b, std::size_t e) {
         const __m512d v1 = _mm512_add_pd(_mm512_loadu_pd(a.v + o + 8), _mm512_mul_pd(k1, f1));
         const __m512d v2 = _mm512_add_pd(_mm512_loadu_pd(a.v + o + 16), _mm512_mul_pd(k2, f2));
         _mm512_storeu_pd(a.v + o, v0); _mm512_storeu_pd(a.v + o + 8, v1); _mm512_storeu_pd(a.v + o + 16, v2);
-        _mm512_storeu_pd(a.t + o, u0); _mm512_storeu_pd(a.t + o + 8, u1); _mm512_storeu_pd(a.t + o + 16, u2);
+        if (a.ft) { _mm512_storeu_pd(a.t + o, u0); _mm512_storeu_pd(a.t + o + 8, u1); _mm512_storeu_pd(a.t + o + 16, u2); }
         _mm512_storeu_pd(a.w + o, _mm512_add_pd(_mm512_loadu_pd(a.w + o), _mm512_mul_pd(n0, u0)));
         _mm512_storeu_pd(a.w + o + 8, _mm512_add_pd(_mm512_loadu_pd(a.w + o + 8), _mm512_mul_pd(n1, u1)));
         _mm512_storeu_pd(a.w + o + 16, _mm512_add_pd(_mm512_loadu_pd(a.w + o + 16), _mm512_mul_pd(n2, u2)));

@@ -95,7 +95,7 @@ inline void put_vw_row(double* q, const double* v, double m, const double* w, do
     q[4] = w[0]; q[5] = w[1]; q[6] = w[2]; q[7] = ii;
 }
 
-/// Drift of the particles [b, e): v += dt/2 f/m, w += dt/2 t/I, x += dt v (and,
+/// Drift of the particles [b, e): v += dt/2 f/m, w += dt/2 t/I, (with zero) f = t = 0, x += dt v (and,
 /// with xr, the rows x, y, z, r of the new positions and the radii r for the pack; with vw,
 /// the rows vx, vy, vz, m, wx, wy, wz, 1/I of the new velocities for the gather); returns
 /// how many have moved further from their position at the build than their share of the skin
@@ -105,6 +105,7 @@ struct DriftArgs {
     double *x, *v, *w, *f, *t;
     const double *x0, *im, *ii, *share;
     double trigger, half, dt;
+    bool zero = false;           ///< zero f and t (a force pass without rows of force sums)
     double* xr = nullptr;        ///< rows of 4 doubles (PairSource::xr), null: none
     const double* r = nullptr;   ///< radii (with xr)
     double* vw = nullptr;        ///< rows of 8 doubles (BodySource::vw) of the new v and w, null: none
@@ -116,7 +117,8 @@ using DriftFn = std::size_t (*)(const DriftArgs& a, std::size_t b, std::size_t e
 
 /// Gravity and the closing half kick of the particles [b, e): f = (the force pass's sum) + m g,
 /// t = (its torque), v += dt/2 f/m, w += dt/2 t/I; the sums are read from the rows ft (fx, fy,
-/// fz, 0, tx, ty, tz, 0: Workspace::ft); returns whether a velocity is not finite.
+/// fz, 0, tx, ty, tz, 0: Workspace::ft), or with ft null from f and t themselves; returns
+/// whether a velocity is not finite.
 struct KickArgs {
     double* f;
     double* t;
