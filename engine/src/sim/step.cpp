@@ -52,6 +52,7 @@ void Simulation::drift() {
     da.dt = model_.dt;
     const bool zero = !ws_->force_rows(N);
     da.zero = zero;
+    if (zero && !ws_->ft.empty()) { ws_->ft.clear(); ws_->ft.shrink_to_fit(); }  // a bed grown past the rows' size
     // The pack's rows of positions and radii, written as the positions change.
     const bool rows = ws_->pack_rows();
     if (rows) { da.xr = ws_->xr_rows(N); da.r = p_.radius.data(); }

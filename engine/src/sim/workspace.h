@@ -168,10 +168,11 @@ struct Simulation::Workspace {
         auto p = reinterpret_cast<std::uintptr_t>(vw.data());
         return reinterpret_cast<double*>((p + 63) & ~std::uintptr_t(63));
     }
-    /// The pair stage's force sums, per particle a row (fx, fy, fz, 0, tx, ty, tz, 0) of 64
-    /// bytes, 64-byte aligned (ft_rows()): each thread zeroes its rows, the scatter stage adds
-    /// the pairs' forces and torques, the force pass's closing stage moves them into the
-    /// particles' f and t (take_pair_forces) before the ghosts, the walls and the kick.
+    /// The force pass's sums, per particle a row (fx, fy, fz, 0, tx, ty, tz, 0) of 64 bytes,
+    /// 64-byte aligned (ft_rows()), where force_rows(n): each thread zeroes its rows before its
+    /// pair pass, the scatter stage adds the pairs' forces and torques, the ghost merge and the
+    /// walls theirs, and the closing stage (the kick, or gravity alone) writes f = sum + m g and
+    /// t = sum; the particles' f and t are written there only.
     std::vector<double> ft;
     /// The rows pay where the bed's data stay in the caches (bench.toml: 2 to 4 % less time per
     /// particle-step); at paper-mono's 182,572 particles they cost 3 to 5 % more (their extra
