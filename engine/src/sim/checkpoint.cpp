@@ -190,8 +190,8 @@ std::string Simulation::load(const Archive& ar, const std::string& pre) {
     steps_ = steps;
     need_rebuild_ = need != 0;
     skin_used_ = false;
-    ws_->forces_zeroed = false;
     local_added_ = std::size_t(added);
+    ws_->forces_zeroed = false;
     ws_->ref_grid.valid = false;  // built anew at the first local update (the same cells' contents)
     if (relist) {
         skin_ = default_skin();

@@ -259,9 +259,9 @@ void Simulation::pair_pass(const PairPassArgs& a) {
     if (!ledger) ws.forces_zeroed = false;
     for_rows(N, [&](std::size_t b, std::size_t e, int tid) {
         // Each thread owns the rows [b, e): it writes the forces of its own particles directly
-        // and keeps what it adds to other threads' particles as ghosts, applied by their owner
-        // in the ghost_merge stage in thread order (race-free, and deterministic for a thread
-        // count).
+        // (their rows of force sums, or f and t) and keeps what it adds to other threads'
+        // particles as ghosts, applied by their owner in the ghost_merge stage in thread order
+        // (race-free, and deterministic for a thread count).
         if (ft) std::fill(ft + 8 * b, ft + 8 * e, 0.0);
         if (zero) for (std::size_t i = b; i < e; ++i) { p_.f[i].setZero(); p_.t[i].setZero(); }
         if (rec) std::fill(p_.force_sum.begin() + std::ptrdiff_t(b), p_.force_sum.begin() + std::ptrdiff_t(e), 0.0);
