@@ -254,7 +254,7 @@ void Simulation::pair_pass(const PairPassArgs& a) {
     const bool rec = parts_.record_force && !ledger;
     // The rows of force sums (each thread zeroes its own), or, above their size, f and t
     // directly (the step's drift has zeroed them; a pass with no drift before zeroes them here).
-    double* ft = !ledger && ws.force_rows(N) ? ws.ft_rows(N) : nullptr;
+    double* ft = ledger ? nullptr : ws.ft_rows(N);
     const bool zero = !ledger && !ft && !ws.forces_zeroed;
     if (!ledger) ws.forces_zeroed = false;
     for_rows(N, [&](std::size_t b, std::size_t e, int tid) {

@@ -128,7 +128,7 @@ void Simulation::merge_ghosts(std::size_t b, std::size_t e, int tid) {
     const int nbuf = int(ws_->max_overlap.size());
     if (nbuf <= 1) return;
     const bool rec = parts_.record_force;
-    double* ft = ws_->force_rows(p_.size()) ? ws_->ft_rows(p_.size()) : nullptr;
+    double* ft = ws_->ft_rows(p_.size());
     for (int t = 0; t < nbuf; ++t) {
         if (t == tid) continue;  // a thread's own ghosts lie outside its block
         for (const ContactGhost& gh : ws_->ghosts[t])
@@ -151,7 +151,7 @@ void Simulation::gravity_and_kick(std::size_t b, std::size_t e, int tid) {
     if (b >= e) return;
     simd::KickArgs ka;
     ka.f = raw(p_.f); ka.t = raw(p_.t); ka.v = raw(p_.v); ka.w = raw(p_.w);
-    ka.ft = ws_->force_rows(p_.size()) ? ws_->ft_rows(p_.size()) : nullptr;
+    ka.ft = ws_->ft_rows(p_.size());
     ka.m = p_.mass.data(); ka.im = p_.inv_mass.data(); ka.ii = p_.inv_inertia.data();
     ka.gx = model_.gravity.x(); ka.gy = model_.gravity.y(); ka.gz = model_.gravity.z();
     ka.half = 0.5 * model_.dt;
@@ -164,7 +164,8 @@ void Simulation::gravity(std::size_t b, std::size_t e, int) {
     double* T = raw(p_.t);
     const double* M = p_.mass.data();
     const double gx = model_.gravity.x(), gy = model_.gravity.y(), gz = model_.gravity.z();
-    if (!ws_->force_rows(p_.size())) {
+    const double* ft = ws_->ft_rows(p_.size());
+    if (!ft) {
         for (std::size_t i = b; i < e; ++i) {
             const double m = M[i];
             double* f = F + 3 * i;
@@ -172,7 +173,6 @@ void Simulation::gravity(std::size_t b, std::size_t e, int) {
         }
         return;
     }
-    const double* ft = ws_->ft_rows(p_.size());
     for (std::size_t i = b; i < e; ++i) {
         const double m = M[i];
         const double* a = ft + 8 * i;

@@ -40,7 +40,7 @@ void Simulation::wall_contacts(std::size_t b, std::size_t e, int tid) {
     const simd::PairBatchFn kernel = ws_->wall_kernel;
     B.n = 0;
     // The force pass's sums (Workspace::ft), or f and t directly above the rows' size.
-    double* ft = ws_->force_rows(p_.size()) ? ws_->ft_rows(p_.size()) : nullptr;
+    double* ft = ws_->ft_rows(p_.size());
     auto flush = [&] {
         // Whole vectors, as the pair stage's (a contact's forces do not depend on where in a
         // batch it lands; the lanes past n hold earlier inputs, their results are not read).

@@ -181,7 +181,9 @@ struct Simulation::Workspace {
     static bool force_rows(std::size_t n) { return n <= detail::force_rows_max; }
     /// The drift has zeroed the forces and torques for a force pass without rows.
     bool forces_zeroed = false;
+    /// The rows of a bed of n particles (sized here), null where !force_rows(n).
     double* ft_rows(std::size_t n) {
+        if (!force_rows(n)) return nullptr;
         if (ft.size() < 8 * n + 8) ft.resize(8 * n + 8);
         auto p = reinterpret_cast<std::uintptr_t>(ft.data());
         return reinterpret_cast<double*>((p + 63) & ~std::uintptr_t(63));
