@@ -134,9 +134,7 @@ void Simulation::merge_ghosts(std::size_t b, std::size_t e, int tid) {
         for (const ContactGhost& gh : ws_->ghosts[t])
             if (gh.j >= b && gh.j < e) {
                 if (ft) {
-                    double* a = ft + 8 * std::size_t(gh.j);
-                    a[0] += gh.f.x(); a[1] += gh.f.y(); a[2] += gh.f.z();
-                    a[4] += gh.t.x(); a[5] += gh.t.y(); a[6] += gh.t.z();
+                    simd::add_ft_row(ft + 8 * std::size_t(gh.j), gh.f.x(), gh.f.y(), gh.f.z(), gh.t.x(), gh.t.y(), gh.t.z());
                 } else {
                     p_.f[gh.j] += gh.f;
                     p_.t[gh.j] += gh.t;

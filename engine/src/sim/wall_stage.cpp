@@ -51,9 +51,7 @@ void Simulation::wall_contacts(std::size_t b, std::size_t e, int tid) {
         for (int l = 0; l < B.n; ++l) {
             const std::size_t i = B.i[l], k = B.k[l];
             if (ft) {
-                double* a = ft + 8 * i;
-                a[0] += B.fx[l]; a[1] += B.fy[l]; a[2] += B.fz[l];
-                a[4] += B.tix[l]; a[5] += B.tiy[l]; a[6] += B.tiz[l];
+                simd::add_ft_row(ft + 8 * i, B.fx[l], B.fy[l], B.fz[l], B.tix[l], B.tiy[l], B.tiz[l]);
             } else {
                 p_.f[i] += Vec3(B.fx[l], B.fy[l], B.fz[l]);
                 p_.t[i] += Vec3(B.tix[l], B.tiy[l], B.tiz[l]);

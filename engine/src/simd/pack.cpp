@@ -9,7 +9,9 @@
 //  - gather: the packed contacts' velocities, angular velocities, masses and inverse moments
 //    of inertia (each particle's as one 64-byte row, the drift's BodySource::vw, or from four
 //    arrays without it) and springs (rows of three doubles loaded whole and transposed);
-//  - store: springs back, the largest overlap.
+//  - store: springs back, the largest overlap;
+//  - scatter: the forces and torques into the rows of force sums (Workspace::ft), eight lanes
+//    transposed into rows and each row added as two 32-byte halves.
 // Compiled with -ffp-contract=off: the twins round the same, operation for operation.
 #include "simd/stages.h"
 
@@ -109,15 +111,10 @@ double store_scalar(const PairBatch& b, double* hist, double* rhist, double maxo
 
 void scatter_scalar(const PairBatch& b, double* ft, std::uint32_t lo, std::uint32_t hi) {
     for (int m = 0; m < b.n; ++m) {
-        double* a = ft + 8 * std::size_t(b.i[m]);
-        a[0] += b.fx[m]; a[1] += b.fy[m]; a[2] += b.fz[m];
-        a[4] += b.tix[m]; a[5] += b.tiy[m]; a[6] += b.tiz[m];
+        add_ft_row(ft + 8 * std::size_t(b.i[m]), b.fx[m], b.fy[m], b.fz[m], b.tix[m], b.tiy[m], b.tiz[m]);
         const std::uint32_t j = b.j[m];
-        if (j >= lo && j < hi) {
-            double* c = ft + 8 * std::size_t(j);
-            c[0] -= b.fx[m]; c[1] -= b.fy[m]; c[2] -= b.fz[m];
-            c[4] += b.tjx[m]; c[5] += b.tjy[m]; c[6] += b.tjz[m];
-        }
+        if (j >= lo && j < hi)  // x + (-f) is x - f, bit for bit
+            add_ft_row(ft + 8 * std::size_t(j), -b.fx[m], -b.fy[m], -b.fz[m], b.tjx[m], b.tjy[m], b.tjz[m]);
     }
 }
 
@@ -362,12 +359,9 @@ double store_avx512(const PairBatch& b, double* hist, double* rhist, double maxo
     return maxov;
 }
 
-#endif  // HOPPER_SIMD_AVX512
-
-#ifdef HOPPER_SIMD_AVX512
 // Eight lanes at a time turned into eight rows (fx, fy, fz, 0, tx, ty, tz, 0) for i and eight
-// for j (-f, t_j): one 64-byte load, add and store per particle instead of six scalar ones.
-// The zero columns add zeros (and -0 to a zero on j's side: +0 either way).
+// for j (-f, t_j): two 32-byte loads, additions and stores per particle instead of six scalar
+// ones. The zero columns add zeros (and -0 to a zero on j's side: +0 either way).
 HOPPER_AVX512_TARGET
 void scatter_avx512(const PairBatch& b, double* ft, std::uint32_t lo, std::uint32_t hi) {
     const __m512d zero = _mm512_setzero_pd();
@@ -405,6 +399,6 @@ void scatter_avx512(const PairBatch& b, double* ft, std::uint32_t lo, std::uint3
         }
     }
 }
-#endif
+#endif  // HOPPER_SIMD_AVX512
 
 }  // namespace hopper::simd

@@ -95,6 +95,13 @@ inline void put_vw_row(double* q, const double* v, double m, const double* w, do
     q[4] = w[0]; q[5] = w[1]; q[6] = w[2]; q[7] = ii;
 }
 
+/// Adds a force and a torque to a row of force sums (fx, fy, fz, 0, tx, ty, tz, 0: the
+/// scatter stage's layout), as the scalar twin, the ghost merge and the walls do.
+inline void add_ft_row(double* a, double fx, double fy, double fz, double tx, double ty, double tz) {
+    a[0] += fx; a[1] += fy; a[2] += fz;
+    a[4] += tx; a[5] += ty; a[6] += tz;
+}
+
 /// Drift of the particles [b, e): v += dt/2 f/m, w += dt/2 t/I, (with zero) f = t = 0, x += dt v (and,
 /// with xr, the rows x, y, z, r of the new positions and the radii r for the pack; with vw,
 /// the rows vx, vy, vz, m, wx, wy, wz, 1/I of the new velocities for the gather); returns
